@@ -1,0 +1,28 @@
+//! ARKit pose logs and reconstructed object meshes in; a clean, gravity-aligned
+//! [`ObjectTrack`] and an [`ObjectMesh`] out.
+//!
+//! This crate owns the *front door* of omomo: it reads whatever an iPhone app
+//! exported (our native JSON, Stray Scanner, Record3D, Polycam, nerfstudio /
+//! NeRFCapture, ARKit-Data-Logger, ios_logger, 3D Scanner App, or a zip of any
+//! of those), turns it into one [`CameraTrack`], applies the camera-to-object
+//! rig offset, puts the floor at z = 0 in a z-up metre frame and resamples to
+//! 30 fps. Every parse returns a report that says what was detected and what
+//! was dropped.
+//!
+//! It must not know about models, tensors, HTTP or databases: it is a leaf
+//! format crate that depends on no other workspace crate.
+//!
+//! Conventions (see `ARCHITECTURE.md`):
+//! - [`CameraTrack`] poses are camera-to-world, **GL camera axes** (x right,
+//!   y up, looking down -z), in the source app's world ([`SourceWorld`]), with
+//!   time in seconds from the first kept frame.
+//! - [`ObjectTrack`] poses are object-to-world in the **internal frame**:
+//!   metres, right-handed, z up, floor at z = 0.
+
+pub mod geometry;
+pub mod object;
+pub mod track;
+
+pub use geometry::RigidPose;
+pub use object::{ObjectMesh, ObjectTrack, SYNTHESIS_FPS, TrackSegment};
+pub use track::{CameraFrame, CameraTrack, Intrinsics, SourceWorld, TrackingState};
