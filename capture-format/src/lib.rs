@@ -19,10 +19,16 @@
 //! - [`ObjectTrack`] poses are object-to-world in the **internal frame**:
 //!   metres, right-handed, z up, floor at z = 0.
 
+pub mod floor;
 pub mod geometry;
+pub mod mesh;
 pub mod object;
+pub mod offset;
+pub mod resample;
 pub mod track;
 
 pub use geometry::RigidPose;
+pub use mesh::{MeshError, MeshOptions, MeshReport, MeshUnit, UpAxis, load_mesh};
 pub use object::{ObjectMesh, ObjectTrack, SYNTHESIS_FPS, TrackSegment};
+pub use offset::{Calibration, OffsetError, RigOffset, calibrate_offset, parse_rig_offset};
 pub use track::{CameraFrame, CameraTrack, Intrinsics, SourceWorld, TrackingState};

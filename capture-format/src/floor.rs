@@ -1,0 +1,346 @@
+//! Gravity and floor: the rotation that takes a source world to the internal
+//! z-up world, and the floor height that becomes z = 0 (arkit spec §15).
+//!
+//! Gravity, in order of preference: an up vector given by the caller; the
+//! source world's own definition (ARKit gravity worlds are exactly +y up,
+//! z-up worlds are already right); a hint from the parser; and for worlds
+//! without gravity (Record3D's first-camera world) a crude estimate, the
+//! mean "image-up" axis (+y of the GL camera) of a handheld capture. The
+//! world is turned by the shortest rotation taking up to +z, so an ARKit
+//! world gets exactly `(x, y, z)_zup = (x, -z, y)_yup` and the heading is
+//! otherwise left alone.
+//!
+//! Floor, in order of preference: a height given by the caller; the lowest
+//! floor anchor the parser found; otherwise the assumption that the object
+//! rests on the floor at the first frame (its lowest vertex becomes z = 0).
+//! Heights are measured along the up direction of the source world, which is
+//! the z coordinate after the gravity rotation.
+
+use glam::{DQuat, DVec3};
+
+use crate::geometry::{RigidPose, yup_to_zup};
+use crate::object::ObjectMesh;
+use crate::track::SourceWorld;
+
+/// Below this, the mean camera up axis is too scattered to trust.
+const MIN_UP_CONCENTRATION: f64 = 0.5;
+
+/// How the up direction was decided.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GravityMethod {
+    /// Given by the caller ([`crate::capture::CaptureOptions::up`]).
+    Given,
+    /// The ARKit gravity world: +y is exactly up.
+    ArkitGravity,
+    /// The source world is already z up.
+    AlreadyZUp,
+    /// An up direction the pose-log parser found in the files.
+    ParserHint,
+    /// Estimated from the mean camera image-up axis. `concentration` is the
+    /// length of that mean (1 = the axis never moved, 0 = no preferred
+    /// direction); `x_concentration` is the same for the camera x axis, which
+    /// is the vertical one when the phone is held in portrait.
+    CameraUpAxis {
+        /// Length of the mean camera +y axis, 0..1.
+        concentration: f64,
+        /// Length of the mean camera x axis, 0..1.
+        x_concentration: f64,
+    },
+}
+
+impl GravityMethod {
+    /// A short stable name for reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            GravityMethod::Given => "given",
+            GravityMethod::ArkitGravity => "arkit_gravity",
+            GravityMethod::AlreadyZUp => "already_z_up",
+            GravityMethod::ParserHint => "parser_hint",
+            GravityMethod::CameraUpAxis { .. } => "camera_up_axis_estimate",
+        }
+    }
+}
+
+/// The gravity decision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gravity {
+    /// How it was decided.
+    pub method: GravityMethod,
+    /// Unit up direction in the source world.
+    pub up_source: DVec3,
+    /// Rotation `R_Z_W` taking the source world to the z-up world.
+    pub world_to_zup: DQuat,
+}
+
+/// Why no up direction could be found.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum GravityError {
+    /// The given or hinted up vector is zero or not finite.
+    #[error("up vector {up:?} ({origin}) is zero or not finite")]
+    InvalidUp {
+        /// The vector.
+        up: [f64; 3],
+        /// `given` or `parser hint`.
+        origin: &'static str,
+    },
+    /// The world has no gravity and there are no camera poses to estimate it.
+    #[error(
+        "the pose log's world is not gravity aligned and has no camera poses to estimate up from; pass an up vector"
+    )]
+    CannotEstimate,
+}
+
+fn checked_up(up: DVec3, origin: &'static str) -> Result<DVec3, GravityError> {
+    if !up.is_finite() || up.length() < 1e-9 {
+        return Err(GravityError::InvalidUp {
+            up: up.to_array(),
+            origin,
+        });
+    }
+    Ok(up.normalize())
+}
+
+/// Decides the up direction of `world`. `camera_poses` are GL-axes
+/// camera-to-world poses when the log has cameras (not object poses).
+pub fn resolve_gravity(
+    world: SourceWorld,
+    given: Option<DVec3>,
+    hint: Option<DVec3>,
+    camera_poses: Option<&[RigidPose]>,
+) -> Result<Gravity, GravityError> {
+    let (method, up) = if let Some(up) = given {
+        (GravityMethod::Given, checked_up(up, "given")?)
+    } else {
+        match world {
+            SourceWorld::ArkitGravity => {
+                return Ok(Gravity {
+                    method: GravityMethod::ArkitGravity,
+                    up_source: DVec3::Y,
+                    world_to_zup: yup_to_zup(),
+                });
+            }
+            SourceWorld::ZUp => (GravityMethod::AlreadyZUp, DVec3::Z),
+            SourceWorld::FirstCamera => match hint {
+                Some(up) => (GravityMethod::ParserHint, checked_up(up, "parser hint")?),
+                None => {
+                    let poses = camera_poses.ok_or(GravityError::CannotEstimate)?;
+                    let estimate = estimate_up(poses).ok_or(GravityError::CannotEstimate)?;
+                    (estimate.0, estimate.1)
+                }
+            },
+        }
+    };
+    Ok(Gravity {
+        method,
+        up_source: up,
+        world_to_zup: DQuat::from_rotation_arc(up, DVec3::Z),
+    })
+}
+
+/// The mean camera +y ("image up" in landscape) axis in the world, as the up
+/// estimate, with the concentrations of the y and x axes.
+fn estimate_up(poses: &[RigidPose]) -> Option<(GravityMethod, DVec3)> {
+    let finite: Vec<&RigidPose> = poses.iter().filter(|p| p.rotation.is_finite()).collect();
+    if finite.is_empty() {
+        return None;
+    }
+    let n = finite.len() as f64;
+    let mean_axis = |axis: DVec3| finite.iter().map(|p| p.rotation * axis).sum::<DVec3>() / n;
+    let mean_y = mean_axis(DVec3::Y);
+    let concentration = mean_y.length();
+    if !(concentration > 1e-9) {
+        return None;
+    }
+    Some((
+        GravityMethod::CameraUpAxis {
+            concentration,
+            x_concentration: mean_axis(DVec3::X).length(),
+        },
+        mean_y / concentration,
+    ))
+}
+
+/// Warnings a user should see about a gravity decision.
+pub fn gravity_warnings(gravity: &Gravity) -> Vec<String> {
+    let GravityMethod::CameraUpAxis {
+        concentration,
+        x_concentration,
+    } = gravity.method
+    else {
+        return Vec::new();
+    };
+    let mut warnings = vec![format!(
+        "up direction ESTIMATED from the mean camera image-up axis (the source world has no gravity); this is crude: pass an up vector if the result is tilted (concentration {concentration:.2})"
+    )];
+    if concentration < MIN_UP_CONCENTRATION {
+        warnings.push(format!(
+            "the camera up axis wandered a lot (concentration {concentration:.2} < {MIN_UP_CONCENTRATION}): the up estimate is unreliable"
+        ));
+    }
+    if x_concentration > concentration {
+        warnings.push(format!(
+            "the camera x axis is more consistently aligned ({x_concentration:.2}) than its y axis ({concentration:.2}): the phone was probably in portrait, so the up estimate is likely wrong by 90°; pass an up vector"
+        ));
+    }
+    warnings
+}
+
+/// How the floor height was decided.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FloorMethod {
+    /// Given by the caller.
+    Given,
+    /// The lowest of the floor anchors the parser found.
+    FloorAnchors {
+        /// How many anchors there were.
+        count: usize,
+    },
+    /// Assumed: the object rests on the floor at the first frame.
+    LowestVertexAtFirstFrame,
+}
+
+impl FloorMethod {
+    /// A short stable name for reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            FloorMethod::Given => "given",
+            FloorMethod::FloorAnchors { .. } => "floor_anchors",
+            FloorMethod::LowestVertexAtFirstFrame => "object_on_floor_at_first_frame",
+        }
+    }
+}
+
+/// The floor decision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Floor {
+    /// How it was decided.
+    pub method: FloorMethod,
+    /// Floor height along up (z of the z-up world before the shift), metres.
+    pub height_m: f64,
+}
+
+/// Why no floor height could be found.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum FloorError {
+    /// The given height is not finite.
+    #[error("floor height {height} is not finite")]
+    InvalidHeight {
+        /// The value given.
+        height: f64,
+    },
+    /// The mesh has no vertices to rest on the floor.
+    #[error("mesh has no vertices, so the floor cannot be placed under it")]
+    EmptyMesh,
+}
+
+/// Lowest z of the mesh under the z-up-world object pose.
+pub fn lowest_vertex_z(mesh: &ObjectMesh, pose: &RigidPose) -> Option<f64> {
+    // Only the z row of R is needed: z = r_z · v + t_z.
+    let r_z = pose.rotation.conjugate() * DVec3::Z;
+    mesh.vertices
+        .iter()
+        .map(|v| r_z.dot(v.as_dvec3()))
+        .reduce(f64::min)
+        .map(|z| z + pose.translation.z)
+}
+
+/// Decides the floor height in the z-up world. `first_pose` is the object
+/// pose of the first kept frame, already rotated to z up.
+pub fn resolve_floor(
+    given: Option<f64>,
+    anchors: &[f64],
+    first_pose: &RigidPose,
+    mesh: &ObjectMesh,
+) -> Result<Floor, FloorError> {
+    if let Some(height) = given {
+        if !height.is_finite() {
+            return Err(FloorError::InvalidHeight { height });
+        }
+        return Ok(Floor {
+            method: FloorMethod::Given,
+            height_m: height,
+        });
+    }
+    let finite: Vec<f64> = anchors.iter().copied().filter(|h| h.is_finite()).collect();
+    if let Some(lowest) = finite.iter().copied().reduce(f64::min) {
+        return Ok(Floor {
+            method: FloorMethod::FloorAnchors {
+                count: finite.len(),
+            },
+            height_m: lowest,
+        });
+    }
+    let lowest = lowest_vertex_z(mesh, first_pose).ok_or(FloorError::EmptyMesh)?;
+    Ok(Floor {
+        method: FloorMethod::LowestVertexAtFirstFrame,
+        height_m: lowest,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3;
+
+    use super::*;
+
+    #[test]
+    fn arkit_world_uses_the_fixed_y_to_z_rotation() {
+        let g = resolve_gravity(SourceWorld::ArkitGravity, None, None, None).unwrap();
+        assert_eq!(g.method, GravityMethod::ArkitGravity);
+        let p = g.world_to_zup * DVec3::new(1.0, 2.0, 3.0);
+        assert!((p - DVec3::new(1.0, -3.0, 2.0)).length() < 1e-12);
+        // The shortest-arc rotation for +y agrees with the fixed one.
+        let arc = DQuat::from_rotation_arc(DVec3::Y, DVec3::Z);
+        assert!((arc.dot(yup_to_zup()).abs() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn first_camera_world_estimates_up_from_a_tilted_handheld_camera() {
+        let tilt = DQuat::from_rotation_x(0.3);
+        // The camera yaws about the true up while staying upright.
+        let true_up = tilt * DVec3::Y;
+        let poses: Vec<RigidPose> = (0..50)
+            .map(|k| {
+                let yaw = DQuat::from_axis_angle(true_up, k as f64 * 0.1);
+                RigidPose::new(yaw * tilt, DVec3::ZERO)
+            })
+            .collect();
+        let g = resolve_gravity(SourceWorld::FirstCamera, None, None, Some(&poses)).unwrap();
+        assert!((g.up_source - true_up).length() < 1e-9);
+        assert!((g.world_to_zup * true_up - DVec3::Z).length() < 1e-9);
+        assert_eq!(gravity_warnings(&g).len(), 1);
+    }
+
+    #[test]
+    fn first_camera_world_without_cameras_cannot_be_estimated() {
+        let err = resolve_gravity(SourceWorld::FirstCamera, None, None, None).unwrap_err();
+        assert!(matches!(err, GravityError::CannotEstimate));
+        let err = resolve_gravity(SourceWorld::ZUp, Some(DVec3::ZERO), None, None).unwrap_err();
+        assert!(matches!(err, GravityError::InvalidUp { .. }));
+    }
+
+    #[test]
+    fn floor_prefers_given_then_anchors_then_lowest_vertex() {
+        let mesh = ObjectMesh {
+            vertices: vec![Vec3::new(0.0, 0.0, -0.2), Vec3::new(0.0, 0.0, 0.5)],
+            faces: vec![[0, 1, 1]],
+        };
+        let pose = RigidPose::new(DQuat::IDENTITY, DVec3::new(0.0, 0.0, 1.0));
+        let f = resolve_floor(Some(0.3), &[0.1], &pose, &mesh).unwrap();
+        assert_eq!((f.method, f.height_m), (FloorMethod::Given, 0.3));
+        let f = resolve_floor(None, &[0.1, f64::NAN, -0.4], &pose, &mesh).unwrap();
+        assert_eq!(f.method, FloorMethod::FloorAnchors { count: 2 });
+        assert_eq!(f.height_m, -0.4);
+        let f = resolve_floor(None, &[], &pose, &mesh).unwrap();
+        assert_eq!(f.method, FloorMethod::LowestVertexAtFirstFrame);
+        assert!((f.height_m - 0.8).abs() < 1e-6);
+        // Upside down, the other vertex is lowest.
+        let flipped = RigidPose::new(
+            DQuat::from_rotation_x(std::f64::consts::PI),
+            pose.translation,
+        );
+        assert!((lowest_vertex_z(&mesh, &flipped).unwrap() - 0.5).abs() < 1e-6);
+    }
+}
