@@ -19,16 +19,24 @@
 //! - [`ObjectTrack`] poses are object-to-world in the **internal frame**:
 //!   metres, right-handed, z up, floor at z = 0.
 
+pub mod clean;
 pub mod floor;
 pub mod geometry;
+pub mod input;
 pub mod mesh;
 pub mod object;
 pub mod offset;
+pub mod poselog;
 pub mod resample;
 pub mod track;
 
 pub use geometry::RigidPose;
+pub use input::{InputError, InputFile, InputFiles, ZipLimits};
 pub use mesh::{MeshError, MeshOptions, MeshReport, MeshUnit, UpAxis, load_mesh};
 pub use object::{ObjectMesh, ObjectTrack, SYNTHESIS_FPS, TrackSegment};
 pub use offset::{Calibration, OffsetError, RigOffset, calibrate_offset, parse_rig_offset};
+pub use poselog::{
+    ParseOptions, ParsedPoseLog, PoseKind, PoseLogError, PoseLogFormat, detect_format,
+    parse_pose_log, parse_pose_log_with,
+};
 pub use track::{CameraFrame, CameraTrack, Intrinsics, SourceWorld, TrackingState};

@@ -1,0 +1,636 @@
+//! Cleaning shared by every pose-log format: time units, ordering,
+//! duplicates, invalid poses, quaternion hemispheres, gaps and segments.
+//!
+//! Each parser in [`crate::poselog`] only decodes its own layout into raw
+//! samples (time in the source's unit, a quaternion or a 3×3 matrix, a
+//! translation) and states its conventions; the rules below are applied the
+//! same way to all of them, so a Stray CSV and a Polycam folder with the same
+//! defects are reported the same way:
+//!
+//! 1. Rows with a non-finite timestamp are dropped ([`DropReason::NanTimestamp`]).
+//! 2. For formats whose row order is the recording order, rows that go back
+//!    in time are counted; if more than half of the steps go back the time
+//!    column is not a capture clock and parsing fails
+//!    ([`PoseLogError::TimeNotIncreasing`]), otherwise the rows are sorted
+//!    into place with a warning. Other formats are sorted silently.
+//! 3. Poses: a non-finite value, or a zero quaternion, is [`DropReason::NanPose`];
+//!    an exact identity pose (ARKit's "no tracking" output) is
+//!    [`DropReason::IdentityPose`]; a `.limited` / `.notAvailable` tracking
+//!    state is [`DropReason::TrackingNotNormal`]. Runs of these become
+//!    `tracking_loss` spans. A rotation matrix with ‖RᵀR − I‖_F < 1e-2 and
+//!    det > 0 is re-orthonormalised (polar decomposition via SVD), a
+//!    quaternion with |‖q‖ − 1| < 1e-2 is normalised; anything further off is
+//!    [`DropReason::NonOrthonormal`].
+//! 4. A later row with the same timestamp as a kept one is a
+//!    [`DropReason::Duplicate`].
+//! 5. CV camera axes are converted to GL (`R_gl = R_cv · F`), and neighbouring
+//!    quaternions are put in one hemisphere (`q · q_prev < 0 → −q`).
+//! 6. Time is re-based to the first kept frame; intervals longer than 1.5 ×
+//!    the median interval are gaps, which split the track into segments that
+//!    are never interpolated across.
+
+use std::ops::{Range, RangeInclusive};
+
+use glam::{DMat3, DQuat, DVec3};
+
+use crate::geometry::{RigidPose, gl_cv_flip};
+use crate::poselog::PoseLogError;
+use crate::track::{CameraFrame, CameraTrack, Intrinsics, SourceWorld, TrackingState};
+
+/// Plausible median frame interval of a capture, seconds (240 Hz to 0.5 Hz).
+pub const PLAUSIBLE_DT_S: RangeInclusive<f64> = (1.0 / 240.0)..=2.0;
+
+/// An interval longer than this many median intervals is a gap.
+pub const GAP_FACTOR: f64 = 1.5;
+
+/// Largest ‖RᵀR − I‖_F that is repaired rather than rejected.
+pub const MAX_ORTHONORMAL_ERROR: f64 = 1e-2;
+
+/// Below this ‖RᵀR − I‖_F a matrix is used as it is (float32 round-off).
+const REPAIR_THRESHOLD: f64 = 1e-4;
+
+/// Components below this make a pose "exactly" identity.
+const IDENTITY_EPS: f64 = 1e-6;
+
+/// Timestamps closer than this (seconds) are duplicates.
+const DUPLICATE_EPS_S: f64 = 1e-9;
+
+/// The unit of a source's timestamps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TimeUnit {
+    /// Seconds.
+    Seconds,
+    /// Milliseconds.
+    Milliseconds,
+    /// Microseconds.
+    Microseconds,
+    /// Nanoseconds.
+    Nanoseconds,
+}
+
+impl TimeUnit {
+    /// All units, largest first.
+    pub const ALL: [TimeUnit; 4] = [
+        TimeUnit::Seconds,
+        TimeUnit::Milliseconds,
+        TimeUnit::Microseconds,
+        TimeUnit::Nanoseconds,
+    ];
+
+    /// Seconds per unit.
+    pub fn seconds(self) -> f64 {
+        match self {
+            TimeUnit::Seconds => 1.0,
+            TimeUnit::Milliseconds => 1e-3,
+            TimeUnit::Microseconds => 1e-6,
+            TimeUnit::Nanoseconds => 1e-9,
+        }
+    }
+
+    /// The short name used in files: `s`, `ms`, `us`, `ns`.
+    pub fn name(self) -> &'static str {
+        match self {
+            TimeUnit::Seconds => "s",
+            TimeUnit::Milliseconds => "ms",
+            TimeUnit::Microseconds => "us",
+            TimeUnit::Nanoseconds => "ns",
+        }
+    }
+
+    /// Parses `s`, `ms`, `us` (or `µs`), `ns`.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "s" => Some(TimeUnit::Seconds),
+            "ms" => Some(TimeUnit::Milliseconds),
+            "us" | "µs" => Some(TimeUnit::Microseconds),
+            "ns" => Some(TimeUnit::Nanoseconds),
+            _ => None,
+        }
+    }
+}
+
+/// Why rows were not kept.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum DropReason {
+    /// Same timestamp as an earlier kept row.
+    Duplicate,
+    /// The timestamp is NaN or infinite.
+    NanTimestamp,
+    /// A pose value is NaN or infinite, or the quaternion is zero.
+    NanPose,
+    /// Exactly the identity pose: ARKit's output while it is not tracking.
+    IdentityPose,
+    /// The rotation is too far from orthonormal to repair, or a reflection.
+    NonOrthonormal,
+    /// The recorded tracking state was `.limited` or `.notAvailable`.
+    TrackingNotNormal,
+}
+
+impl DropReason {
+    /// A short human-readable description.
+    pub fn describe(self) -> &'static str {
+        match self {
+            DropReason::Duplicate => "duplicate timestamp",
+            DropReason::NanTimestamp => "non-finite timestamp",
+            DropReason::NanPose => "NaN or empty pose",
+            DropReason::IdentityPose => "identity pose (tracking loss)",
+            DropReason::NonOrthonormal => "rotation not orthonormal",
+            DropReason::TrackingNotNormal => "tracking state not normal",
+        }
+    }
+
+    fn is_tracking_loss(self) -> bool {
+        matches!(
+            self,
+            DropReason::NanPose | DropReason::IdentityPose | DropReason::TrackingNotNormal
+        )
+    }
+}
+
+/// Rows dropped for one reason.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DroppedFrames {
+    /// Why they were dropped.
+    pub reason: DropReason,
+    /// How many rows.
+    pub count: usize,
+    /// The first such row: a 1-based line number for text formats, a 0-based
+    /// frame index for JSON arrays and frame-file folders.
+    pub first_row: usize,
+}
+
+/// A time gap in a cleaned track (never interpolated across).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gap {
+    /// Time of the last frame before the gap, seconds from the first frame.
+    pub after_time_s: f64,
+    /// Length of the interval, seconds.
+    pub duration_s: f64,
+}
+
+/// What is wrong with a rotation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RotationDefect {
+    /// A value is NaN or infinite, or the quaternion is zero.
+    NotFinite,
+    /// ‖RᵀR − I‖_F (or |‖q‖² − 1| for a quaternion) is too large.
+    NotOrthonormal {
+        /// The measured error.
+        error: f64,
+    },
+    /// det(R) ≤ 0: a reflection, not a rotation.
+    Reflection {
+        /// The determinant.
+        det: f64,
+    },
+}
+
+/// The nearest rotation to `m` when `m` is close to one: returned unchanged
+/// below float32 round-off, repaired by polar decomposition (`U Vᵀ` of the
+/// SVD) when ‖RᵀR − I‖_F < [`MAX_ORTHONORMAL_ERROR`] and det > 0.
+pub fn orthonormalize(m: DMat3) -> Result<DMat3, RotationDefect> {
+    if !m.is_finite() {
+        return Err(RotationDefect::NotFinite);
+    }
+    let det = m.determinant();
+    if det <= 0.0 {
+        return Err(RotationDefect::Reflection { det });
+    }
+    let gram = m.transpose() * m - DMat3::IDENTITY;
+    let error = (gram.x_axis.length_squared()
+        + gram.y_axis.length_squared()
+        + gram.z_axis.length_squared())
+    .sqrt();
+    if error >= MAX_ORTHONORMAL_ERROR {
+        return Err(RotationDefect::NotOrthonormal { error });
+    }
+    if error < REPAIR_THRESHOLD {
+        return Ok(m);
+    }
+    let na = nalgebra::Matrix3::from_column_slice(&m.to_cols_array());
+    let svd = na.svd(true, true);
+    match (svd.u, svd.v_t) {
+        (Some(u), Some(v_t)) => {
+            let r = u * v_t;
+            let mut cols = [0.0; 9];
+            cols.copy_from_slice(r.as_slice());
+            Ok(DMat3::from_cols_array(&cols))
+        }
+        // Both factors were requested, so this arm is unreachable; treat it
+        // as a defect rather than panicking.
+        _ => Err(RotationDefect::NotOrthonormal { error }),
+    }
+}
+
+/// A unit quaternion from a rotation matrix (see [`orthonormalize`]).
+pub fn quat_from_matrix(m: DMat3) -> Result<DQuat, RotationDefect> {
+    Ok(DQuat::from_mat3(&orthonormalize(m)?).normalize())
+}
+
+/// A unit quaternion from a possibly slightly unnormalised one.
+pub fn normalize_quat(q: DQuat) -> Result<DQuat, RotationDefect> {
+    if !q.is_finite() || q.length_squared() < 1e-12 {
+        return Err(RotationDefect::NotFinite);
+    }
+    let error = (q.length_squared() - 1.0).abs();
+    if error >= 2.0 * MAX_ORTHONORMAL_ERROR {
+        return Err(RotationDefect::NotOrthonormal { error });
+    }
+    Ok(q.normalize())
+}
+
+/// Negates quaternions so that each lies in the hemisphere of its
+/// predecessor; returns how many were negated.
+pub fn unify_hemispheres(quats: &mut [DQuat]) -> usize {
+    let mut flips = 0;
+    for i in 1..quats.len() {
+        if quats[i].dot(quats[i - 1]) < 0.0 {
+            quats[i] = -quats[i];
+            flips += 1;
+        }
+    }
+    flips
+}
+
+/// The median of a list (NaN-free), `None` when empty.
+pub fn median(values: &mut [f64]) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f64::total_cmp);
+    let mid = values.len() / 2;
+    Some(if values.len() % 2 == 1 {
+        values[mid]
+    } else {
+        0.5 * (values[mid - 1] + values[mid])
+    })
+}
+
+/// Median of the positive intervals between sorted copies of `times`.
+pub fn median_interval(times: &[f64]) -> Option<f64> {
+    let mut sorted: Vec<f64> = times.iter().copied().filter(|t| t.is_finite()).collect();
+    sorted.sort_by(f64::total_cmp);
+    let mut dts: Vec<f64> = sorted
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|dt| *dt > 0.0)
+        .collect();
+    median(&mut dts)
+}
+
+/// The unit that puts the median interval of `raw_times` in
+/// [`PLAUSIBLE_DT_S`]. The units are 1000× apart and the range spans 480×,
+/// so at most one fits; `None` when none does.
+pub fn detect_time_unit(raw_times: &[f64]) -> Option<TimeUnit> {
+    let dt = median_interval(raw_times)?;
+    TimeUnit::ALL
+        .into_iter()
+        .find(|unit| PLAUSIBLE_DT_S.contains(&(dt * unit.seconds())))
+}
+
+/// Splits sorted frame times at gaps longer than [`GAP_FACTOR`] × the median
+/// interval. Returns the segments (frame index ranges), the gaps and the
+/// median interval.
+pub fn split_at_gaps(times_s: &[f64]) -> (Vec<Range<usize>>, Vec<Gap>, Option<f64>) {
+    let mut dts: Vec<f64> = times_s.windows(2).map(|w| w[1] - w[0]).collect();
+    let Some(median_dt) = median(&mut dts) else {
+        let segments = if times_s.is_empty() {
+            Vec::new()
+        } else {
+            vec![0..times_s.len()]
+        };
+        return (segments, Vec::new(), None);
+    };
+    let mut segments = Vec::new();
+    let mut gaps = Vec::new();
+    let mut start = 0;
+    for i in 1..times_s.len() {
+        let dt = times_s[i] - times_s[i - 1];
+        if dt > GAP_FACTOR * median_dt {
+            segments.push(start..i);
+            gaps.push(Gap {
+                after_time_s: times_s[i - 1],
+                duration_s: dt,
+            });
+            start = i;
+        }
+    }
+    segments.push(start..times_s.len());
+    (segments, gaps, Some(median_dt))
+}
+
+/// The mean world-down direction (world −y) seen in GL camera axes over a
+/// y-up track. For a handheld phone it is ≈ −y when held in landscape with
+/// the front camera on the left (ARKit's reference orientation), ≈ +x in upright
+/// portrait, ≈ +y in the opposite landscape, and ≈ −x upside-down portrait.
+pub fn mean_down_in_camera(frames: &[CameraFrame]) -> DVec3 {
+    if frames.is_empty() {
+        return DVec3::ZERO;
+    }
+    let sum: DVec3 = frames
+        .iter()
+        .map(|f| f.pose.rotation.conjugate() * DVec3::NEG_Y)
+        .sum();
+    sum / frames.len() as f64
+}
+
+/// A rotation as a source wrote it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum RawRotation {
+    /// Quaternion in glam order (x, y, z, w), not yet normalised.
+    Quat(DQuat),
+    /// A 3×3 matrix, not yet checked.
+    Matrix(DMat3),
+}
+
+/// One pose as decoded from a file, before cleaning.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RawPose {
+    /// Timestamp in the source's unit.
+    pub time: f64,
+    pub rotation: RawRotation,
+    pub translation: DVec3,
+    pub intrinsics: Option<Intrinsics>,
+    pub tracking: TrackingState,
+    /// 1-based line, or 0-based index, for reports.
+    pub row: usize,
+}
+
+/// How a format's raw poses are to be read.
+#[derive(Debug, Clone)]
+pub(crate) struct CleanOptions {
+    /// The file or folder, for errors.
+    pub file: String,
+    /// The source's unit, or `None` to detect it from the intervals.
+    pub time_unit: Option<TimeUnit>,
+    /// Rotations are CV camera axes and need the GL flip.
+    pub camera_axes_cv: bool,
+    /// Rows are in recording order, so going back in time is a defect.
+    pub file_order_is_time_order: bool,
+    /// The first pose is identity by definition (Record3D's first-camera
+    /// world), not a tracking loss.
+    pub first_identity_is_valid: bool,
+}
+
+/// A cleaned track and what cleaning found.
+#[derive(Debug, Clone)]
+pub(crate) struct Cleaned {
+    pub track: CameraTrack,
+    pub time_unit: TimeUnit,
+    pub rows_read: usize,
+    pub dropped: Vec<DroppedFrames>,
+    pub tracking_loss: Vec<(f64, f64)>,
+    pub segments: Vec<Range<usize>>,
+    pub gaps: Vec<Gap>,
+    pub native_rate_hz: f64,
+    pub warnings: Vec<String>,
+}
+
+fn record(dropped: &mut Vec<DroppedFrames>, reason: DropReason, row: usize) {
+    match dropped.iter_mut().find(|d| d.reason == reason) {
+        Some(d) => {
+            d.count += 1;
+            d.first_row = d.first_row.min(row);
+        }
+        None => dropped.push(DroppedFrames {
+            reason,
+            count: 1,
+            first_row: row,
+        }),
+    }
+}
+
+fn validate(raw: &RawPose) -> Result<DQuat, DropReason> {
+    if !raw.translation.is_finite() {
+        return Err(DropReason::NanPose);
+    }
+    let rotation = match raw.rotation {
+        RawRotation::Quat(q) => normalize_quat(q),
+        RawRotation::Matrix(m) => quat_from_matrix(m),
+    };
+    match rotation {
+        Ok(q) => Ok(q),
+        Err(RotationDefect::NotFinite) => Err(DropReason::NanPose),
+        Err(_) => Err(DropReason::NonOrthonormal),
+    }
+}
+
+fn is_identity(q: DQuat, t: DVec3) -> bool {
+    q.xyz().abs().max_element() < IDENTITY_EPS && t.abs().max_element() < IDENTITY_EPS
+}
+
+/// Applies the module's rules to one format's raw poses.
+pub(crate) fn clean(
+    mut rows: Vec<RawPose>,
+    world: SourceWorld,
+    opts: &CleanOptions,
+) -> Result<Cleaned, PoseLogError> {
+    let rows_read = rows.len();
+    if rows_read == 0 {
+        return Err(PoseLogError::NoFrames {
+            file: opts.file.clone(),
+        });
+    }
+    let mut dropped = Vec::new();
+    let mut warnings = Vec::new();
+    rows.retain(|r| {
+        let ok = r.time.is_finite();
+        if !ok {
+            record(&mut dropped, DropReason::NanTimestamp, r.row);
+        }
+        ok
+    });
+
+    let steps = rows.len().saturating_sub(1);
+    let backwards: Vec<usize> = rows
+        .windows(2)
+        .filter(|w| w[1].time < w[0].time)
+        .map(|w| w[1].row)
+        .collect();
+    let duplicates_in_order = rows.windows(2).filter(|w| w[1].time == w[0].time).count();
+    if opts.file_order_is_time_order && !backwards.is_empty() {
+        if steps >= 2 && backwards.len() * 2 > steps {
+            return Err(PoseLogError::TimeNotIncreasing {
+                file: opts.file.clone(),
+                rows: rows_read,
+                backwards: backwards.len(),
+                duplicates: duplicates_in_order,
+            });
+        }
+        warnings.push(format!(
+            "{} rows went back in time (first at row {}) and were sorted into place",
+            backwards.len(),
+            backwards[0]
+        ));
+    }
+    rows.sort_by(|a, b| a.time.total_cmp(&b.time));
+
+    let unit = match opts.time_unit {
+        Some(unit) => unit,
+        None => {
+            let times: Vec<f64> = rows.iter().map(|r| r.time).collect();
+            match detect_time_unit(&times) {
+                Some(unit) => {
+                    warnings.push(format!(
+                        "time unit not stated; inferred {} from the frame intervals",
+                        unit.name()
+                    ));
+                    unit
+                }
+                None => {
+                    warnings.push(
+                        "time unit not stated and no unit gives a plausible frame interval; \
+                         assumed seconds"
+                            .to_string(),
+                    );
+                    TimeUnit::Seconds
+                }
+            }
+        }
+    };
+    let scale = unit.seconds();
+
+    // Classify every row; runs of tracking-loss rows become spans.
+    let mut kept: Vec<(RawPose, DQuat)> = Vec::with_capacity(rows.len());
+    let mut loss_runs: Vec<(f64, f64)> = Vec::new();
+    let mut current_loss: Option<(f64, f64)> = None;
+    for (i, raw) in rows.iter().enumerate() {
+        let verdict = match raw.tracking {
+            TrackingState::Limited | TrackingState::NotAvailable => {
+                Err(DropReason::TrackingNotNormal)
+            }
+            _ => validate(raw).and_then(|q| {
+                let allowed = opts.first_identity_is_valid && i == 0;
+                if !allowed && is_identity(q, raw.translation) {
+                    Err(DropReason::IdentityPose)
+                } else {
+                    Ok(q)
+                }
+            }),
+        };
+        match verdict {
+            Ok(q) => {
+                if let Some(span) = current_loss.take() {
+                    loss_runs.push(span);
+                }
+                if let Some((last, _)) = kept.last()
+                    && (raw.time - last.time) * scale < DUPLICATE_EPS_S
+                {
+                    record(&mut dropped, DropReason::Duplicate, raw.row);
+                    continue;
+                }
+                kept.push((*raw, q));
+            }
+            Err(reason) => {
+                record(&mut dropped, reason, raw.row);
+                if reason.is_tracking_loss() {
+                    current_loss = Some(match current_loss {
+                        Some((start, _)) => (start, raw.time),
+                        None => (raw.time, raw.time),
+                    });
+                } else if let Some(span) = current_loss.take() {
+                    loss_runs.push(span);
+                }
+            }
+        }
+    }
+    if let Some(span) = current_loss.take() {
+        loss_runs.push(span);
+    }
+    dropped.sort_by_key(|d| d.first_row);
+
+    match kept.len() {
+        0 => {
+            let worst = dropped.iter().max_by_key(|d| d.count);
+            return Err(PoseLogError::AllFramesInvalid {
+                file: opts.file.clone(),
+                reason: worst.map_or_else(
+                    || "no row has a finite timestamp".to_string(),
+                    |d| {
+                        format!(
+                            "{} of {rows_read} rows: {} (first at row {})",
+                            d.count,
+                            d.reason.describe(),
+                            d.first_row
+                        )
+                    },
+                ),
+            });
+        }
+        1 => {
+            let duplicates = dropped
+                .iter()
+                .find(|d| d.reason == DropReason::Duplicate)
+                .map_or(0, |d| d.count);
+            if duplicates > 0 {
+                return Err(PoseLogError::TimeNotIncreasing {
+                    file: opts.file.clone(),
+                    rows: rows_read,
+                    backwards: backwards.len(),
+                    duplicates,
+                });
+            }
+            return Err(PoseLogError::TooFewFrames {
+                file: opts.file.clone(),
+                found: 1,
+                need: 2,
+            });
+        }
+        _ => {}
+    }
+
+    let t0 = kept[0].0.time;
+    let mut quats: Vec<DQuat> = kept
+        .iter()
+        .map(|(_, q)| {
+            if opts.camera_axes_cv {
+                *q * gl_cv_flip()
+            } else {
+                *q
+            }
+        })
+        .collect();
+    unify_hemispheres(&mut quats);
+    let frames: Vec<CameraFrame> = kept
+        .iter()
+        .zip(quats)
+        .map(|((raw, _), q)| CameraFrame {
+            time_s: (raw.time - t0) * scale,
+            pose: RigidPose::new(q, raw.translation),
+            intrinsics: raw.intrinsics,
+            tracking: raw.tracking,
+        })
+        .collect();
+    let times: Vec<f64> = frames.iter().map(|f| f.time_s).collect();
+    let (segments, gaps, median_dt) = split_at_gaps(&times);
+    // Two or more frames with distinct times: the median is positive.
+    let median_dt = median_dt.unwrap_or(1.0);
+    if !PLAUSIBLE_DT_S.contains(&median_dt) {
+        warnings.push(format!(
+            "median frame interval is {median_dt:.6} s, outside the usual {:.4}-{:.1} s: \
+             sparse keyframes or a wrong time unit",
+            PLAUSIBLE_DT_S.start(),
+            PLAUSIBLE_DT_S.end()
+        ));
+    }
+    let tracking_loss = loss_runs
+        .into_iter()
+        .map(|(a, b)| ((a - t0) * scale, (b - t0) * scale))
+        .collect();
+    Ok(Cleaned {
+        track: CameraTrack {
+            frames,
+            world,
+            time_origin_s: t0 * scale,
+        },
+        time_unit: unit,
+        rows_read,
+        dropped,
+        tracking_loss,
+        segments,
+        gaps,
+        native_rate_hz: 1.0 / median_dt,
+        warnings,
+    })
+}
