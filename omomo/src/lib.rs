@@ -11,3 +11,6 @@
 //!
 //! This crate knows nothing of HTTP, databases or files on disk, except a
 //! model bundle at a path it is given.
+
+pub mod bps;
+pub mod rng;
