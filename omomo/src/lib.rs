@@ -13,4 +13,6 @@
 //! model bundle at a path it is given.
 
 pub mod bps;
+pub mod canon;
+pub mod normalize;
 pub mod rng;
