@@ -101,34 +101,42 @@ fn checked_up(up: DVec3, origin: &'static str) -> Result<DVec3, GravityError> {
     Ok(up.normalize())
 }
 
-/// Decides the up direction of `world`. `camera_poses` are GL-axes
-/// camera-to-world poses when the log has cameras (not object poses).
+/// Decides the up direction of `world`: `given` wins, then a parser `hint`
+/// that differs from the world's own up, then the world's own up, then an
+/// estimate from `camera_poses` (GL-axes camera-to-world, when the log has
+/// cameras rather than object poses).
 pub fn resolve_gravity(
     world: SourceWorld,
     given: Option<DVec3>,
     hint: Option<DVec3>,
     camera_poses: Option<&[RigidPose]>,
 ) -> Result<Gravity, GravityError> {
-    let (method, up) = if let Some(up) = given {
-        (GravityMethod::Given, checked_up(up, "given")?)
-    } else {
-        match world {
-            SourceWorld::ArkitGravity => {
-                return Ok(Gravity {
-                    method: GravityMethod::ArkitGravity,
-                    up_source: DVec3::Y,
-                    world_to_zup: yup_to_zup(),
-                });
-            }
-            SourceWorld::ZUp => (GravityMethod::AlreadyZUp, DVec3::Z),
-            SourceWorld::FirstCamera => match hint {
-                Some(up) => (GravityMethod::ParserHint, checked_up(up, "parser hint")?),
-                None => {
-                    let poses = camera_poses.ok_or(GravityError::CannotEstimate)?;
-                    let estimate = estimate_up(poses).ok_or(GravityError::CannotEstimate)?;
-                    (estimate.0, estimate.1)
-                }
-            },
+    let world_default = match world {
+        SourceWorld::ArkitGravity => Some((GravityMethod::ArkitGravity, DVec3::Y)),
+        SourceWorld::ZUp => Some((GravityMethod::AlreadyZUp, DVec3::Z)),
+        SourceWorld::FirstCamera => None,
+    };
+    let hint = match given {
+        Some(_) => None,
+        None => hint.map(|up| checked_up(up, "parser hint")).transpose()?,
+    };
+    // A hint that only restates the world's own up is not a separate source.
+    let hint = hint.filter(|h| world_default.is_none_or(|(_, up)| h.dot(up) < 1.0 - 1e-12));
+    let (method, up) = match (given, hint, world_default) {
+        (Some(up), _, _) => (GravityMethod::Given, checked_up(up, "given")?),
+        (None, Some(up), _) => (GravityMethod::ParserHint, up),
+        (None, None, Some((GravityMethod::ArkitGravity, _))) => {
+            // Exactly the documented boundary rotation, not a numerical arc.
+            return Ok(Gravity {
+                method: GravityMethod::ArkitGravity,
+                up_source: DVec3::Y,
+                world_to_zup: yup_to_zup(),
+            });
+        }
+        (None, None, Some(default)) => default,
+        (None, None, None) => {
+            let poses = camera_poses.ok_or(GravityError::CannotEstimate)?;
+            estimate_up(poses).ok_or(GravityError::CannotEstimate)?
         }
     };
     Ok(Gravity {
@@ -149,7 +157,7 @@ fn estimate_up(poses: &[RigidPose]) -> Option<(GravityMethod, DVec3)> {
     let mean_axis = |axis: DVec3| finite.iter().map(|p| p.rotation * axis).sum::<DVec3>() / n;
     let mean_y = mean_axis(DVec3::Y);
     let concentration = mean_y.length();
-    if !(concentration > 1e-9) {
+    if concentration.is_nan() || concentration <= 1e-9 {
         return None;
     }
     Some((

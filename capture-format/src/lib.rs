@@ -19,6 +19,7 @@
 //! - [`ObjectTrack`] poses are object-to-world in the **internal frame**:
 //!   metres, right-handed, z up, floor at z = 0.
 
+pub mod capture;
 pub mod clean;
 pub mod floor;
 pub mod geometry;
@@ -27,9 +28,11 @@ pub mod mesh;
 pub mod object;
 pub mod offset;
 pub mod poselog;
+pub mod report;
 pub mod resample;
 pub mod track;
 
+pub use capture::{Capture, CaptureError, CaptureOptions, build_capture, load_capture};
 pub use geometry::RigidPose;
 pub use input::{InputError, InputFile, InputFiles, ZipLimits};
 pub use mesh::{MeshError, MeshOptions, MeshReport, MeshUnit, UpAxis, load_mesh};
@@ -39,4 +42,5 @@ pub use poselog::{
     ParseOptions, ParsedPoseLog, PoseKind, PoseLogError, PoseLogFormat, detect_format,
     parse_pose_log, parse_pose_log_with,
 };
+pub use report::CaptureReport;
 pub use track::{CameraFrame, CameraTrack, Intrinsics, SourceWorld, TrackingState};

@@ -27,7 +27,7 @@ pub fn interpolate(a: &RigidPose, b: &RigidPose, alpha: f64) -> RigidPose {
 /// A 1e-9 s tolerance keeps a sample that lands on `end_s` up to rounding.
 pub fn frame_count(start_s: f64, end_s: f64, fps: f64) -> usize {
     let span = end_s - start_s;
-    if !(span >= 0.0) || !(fps > 0.0) {
+    if span.is_nan() || span < 0.0 || fps.is_nan() || fps <= 0.0 {
         return 0;
     }
     // Finite and non-negative here, so the cast only truncates.

@@ -352,7 +352,8 @@ fn local_transform(node: &Node) -> Result<DMat4, String> {
         let r = match node.rotation {
             Some(q) => {
                 let q = DQuat::from_array(q);
-                if !(q.length() > 1e-12) {
+                let length = q.length();
+                if length.is_nan() || length <= 1e-12 {
                     return Err("rotation quaternion has zero length".to_string());
                 }
                 q.normalize()

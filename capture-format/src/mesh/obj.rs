@@ -27,7 +27,6 @@ pub(super) fn parse(name: &str, bytes: &[u8], max_vertices: usize) -> Result<Raw
         single_index: false,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let mut reader = bytes;
     let loaded = tobj::load_obj_buf(&mut reader, &options, |_| {

@@ -143,7 +143,7 @@ fn gltf_parts(
             bin.extend_from_slice(&(*i as u16).to_le_bytes());
         }
     }
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let index_bytes = bin.len();
@@ -191,11 +191,11 @@ fn gltf_parts(
 /// A GLB container around `json` and `bin`.
 pub fn glb_container(json: &serde_json::Value, bin: &[u8]) -> Vec<u8> {
     let mut json_bytes = serde_json::to_vec(json).unwrap();
-    while json_bytes.len() % 4 != 0 {
+    while !json_bytes.len().is_multiple_of(4) {
         json_bytes.push(b' ');
     }
     let mut bin = bin.to_vec();
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let total = 12 + 8 + json_bytes.len() + 8 + bin.len();
