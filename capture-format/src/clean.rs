@@ -46,8 +46,9 @@ pub const GAP_FACTOR: f64 = 1.5;
 /// Largest ‖RᵀR − I‖_F that is repaired rather than rejected.
 pub const MAX_ORTHONORMAL_ERROR: f64 = 1e-2;
 
-/// Below this ‖RᵀR − I‖_F a matrix is used as it is (float32 round-off).
-const REPAIR_THRESHOLD: f64 = 1e-4;
+/// Below this ‖RᵀR − I‖_F a matrix is converted without repair (float32
+/// round-off).
+const REPAIR_THRESHOLD: f64 = 1e-5;
 
 /// Components below this make a pose "exactly" identity.
 const IDENTITY_EPS: f64 = 1e-6;
@@ -186,10 +187,8 @@ pub enum RotationDefect {
     },
 }
 
-/// The nearest rotation to `m` when `m` is close to one: returned unchanged
-/// below float32 round-off, repaired by polar decomposition (`U Vᵀ` of the
-/// SVD) when ‖RᵀR − I‖_F < [`MAX_ORTHONORMAL_ERROR`] and det > 0.
-pub fn orthonormalize(m: DMat3) -> Result<DMat3, RotationDefect> {
+/// Checks that `m` is close to a rotation; returns ‖RᵀR − I‖_F.
+fn orthonormal_error(m: DMat3) -> Result<f64, RotationDefect> {
     if !m.is_finite() {
         return Err(RotationDefect::NotFinite);
     }
@@ -205,9 +204,12 @@ pub fn orthonormalize(m: DMat3) -> Result<DMat3, RotationDefect> {
     if error >= MAX_ORTHONORMAL_ERROR {
         return Err(RotationDefect::NotOrthonormal { error });
     }
-    if error < REPAIR_THRESHOLD {
-        return Ok(m);
-    }
+    Ok(error)
+}
+
+/// `U Vᵀ` of the SVD `m = U Σ Vᵀ`: the rotation nearest to `m` in the
+/// Frobenius norm (the orthogonal factor of the polar decomposition).
+fn polar_rotation(m: DMat3, error: f64) -> Result<DMat3, RotationDefect> {
     let na = nalgebra::Matrix3::from_column_slice(&m.to_cols_array());
     let svd = na.svd(true, true);
     match (svd.u, svd.v_t) {
@@ -223,9 +225,25 @@ pub fn orthonormalize(m: DMat3) -> Result<DMat3, RotationDefect> {
     }
 }
 
-/// A unit quaternion from a rotation matrix (see [`orthonormalize`]).
+/// The nearest rotation to `m`, by polar decomposition (via nalgebra's SVD),
+/// when ‖RᵀR − I‖_F < [`MAX_ORTHONORMAL_ERROR`] and det > 0.
+pub fn orthonormalize(m: DMat3) -> Result<DMat3, RotationDefect> {
+    let error = orthonormal_error(m)?;
+    polar_rotation(m, error)
+}
+
+/// A unit quaternion from a rotation matrix, with the checks of
+/// [`orthonormalize`]. At round-off level (‖RᵀR − I‖_F < 1e-5: float32, or
+/// six-decimal text) the matrix is converted directly (within ~1e-5 rad of the polar result),
+/// which skips the SVD.
 pub fn quat_from_matrix(m: DMat3) -> Result<DQuat, RotationDefect> {
-    Ok(DQuat::from_mat3(&orthonormalize(m)?).normalize())
+    let error = orthonormal_error(m)?;
+    let rotation = if error < REPAIR_THRESHOLD {
+        m
+    } else {
+        polar_rotation(m, error)?
+    };
+    Ok(DQuat::from_mat3(&rotation).normalize())
 }
 
 /// A unit quaternion from a possibly slightly unnormalised one.

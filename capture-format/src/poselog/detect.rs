@@ -4,7 +4,7 @@
 
 use serde_json::Value;
 
-use super::text::{Delimiter, data_lines, decode, detect_delimiter, split_fields};
+use super::text::{Delimiter, data_lines, detect_delimiter, split_fields};
 use super::{PoseLogError, PoseLogFormat};
 use crate::input::{InputFile, InputFiles};
 
@@ -207,10 +207,16 @@ fn sniff_json(file: &InputFile) -> Option<Candidate> {
         if let Ok(value) = serde_json::from_slice::<Value>(bytes) {
             return is_native(&value).then(|| candidate(PoseLogFormat::Native, true));
         }
-        let text = std::str::from_utf8(bytes).ok()?;
-        let (_, first) = data_lines(text).next()?;
-        let header: Value = serde_json::from_str(first).ok()?;
-        return is_native(&header).then(|| candidate(PoseLogFormat::NativeJsonLines, true));
+        // Not one document: JSON Lines when the first line is a native
+        // header, else a broken native document whose parser reports where.
+        let text = String::from_utf8_lossy(bytes);
+        let header = data_lines(&text)
+            .next()
+            .and_then(|(_, first)| serde_json::from_str::<Value>(first).ok());
+        return Some(match header {
+            Some(h) if is_native(&h) => candidate(PoseLogFormat::NativeJsonLines, true),
+            _ => candidate(PoseLogFormat::Native, true),
+        });
     }
     if contains(bytes, b"\"transform_matrix\"") {
         let value: Value = serde_json::from_slice(bytes).ok()?;
@@ -242,8 +248,10 @@ fn sniff(file: &InputFile) -> Option<Candidate> {
     if *first == b'{' || *first == b'[' {
         return sniff_json(file);
     }
-    let text = decode(&file.path, &file.bytes).ok()?;
-    sniff_table(file, text)
+    // Sniff invalid UTF-8 leniently, so that the parser, not detection,
+    // reports where the bad bytes are.
+    let text = String::from_utf8_lossy(&file.bytes);
+    sniff_table(file, &text)
 }
 
 fn candidates(input: &InputFiles) -> Vec<Candidate> {
