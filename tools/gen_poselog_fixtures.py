@@ -13,14 +13,17 @@ Run:  /work/venv/bin/python tools/gen_poselog_fixtures.py
 (numpy + scipy; output is deterministic).
 """
 
+import io
 import json
 import os
 import shutil
+import zipfile
 
 import numpy as np
 from scipy.spatial.transform import Rotation as Rot
 
 ROOT = os.path.join(os.path.dirname(__file__), "..", "capture-format", "tests", "fixtures", "poselog")
+CORPUS = os.path.join(os.path.dirname(__file__), "..", "capture-format", "fuzz", "corpus", "pose_log")
 FLIP = np.diag([1.0, -1.0, -1.0])  # GL <-> CV camera axes, R_cv = R_gl @ FLIP
 # nerfstudio's Polycam/ARKit permutation: (x, y, z)_ns = (z, x, y)_arkit.
 NS_PERM = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -261,6 +264,89 @@ def scanner3d():
     expected("scanner3d", "3d-scanner-app", ".", t[keep], r[keep], p[keep], t[0], {"gaps": 1}, intrinsics=k)
 
 
+def fixture_text(name, rel):
+    with open(os.path.join(ROOT, name, "export", rel), newline="") as f:
+        return f.read()
+
+
+def head_lines(text, n):
+    keep = text.splitlines(keepends=True)[:n]
+    return "".join(keep)
+
+
+def short_frames(name, rel, n):
+    doc = json.loads(fixture_text(name, rel))
+    doc["frames"] = doc["frames"][:n]
+    return json.dumps(doc)
+
+
+def zipped(entries):
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        for entry_name, data in entries:
+            info = zipfile.ZipInfo(entry_name, date_time=(2024, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            z.writestr(info, data)
+    return buf.getvalue()
+
+
+def fuzz_corpus():
+    """Small seeds for the `pose_log` fuzz target: ok_* must parse, bad_* must fail."""
+    if os.path.isdir(CORPUS):
+        shutil.rmtree(CORPUS)
+    os.makedirs(CORPUS)
+    t, r, p = trajectory(4, 60.0, 65575.5976, 11)
+    q_cv = xyzw(r @ FLIP)
+    q_gl = xyzw(r)
+    stray15 = "timestamp, frame, x, y, z, qx, qy, qz, qw, fx, fy, cx, cy, distortion_center_x, distortion_center_y\n"
+    adl = "# Created at 2024-01-01 00:00:00 synthetic \n"
+    ios = ""
+    for i in range(3):
+        pose = ", ".join(f"{v:.8f}" for v in list(p[i]) + list(q_cv[i]))
+        stray15 += f"{t[i]:.9f}, {i:06d}, {pose}, 1600.5, 1600.5, 955.25, 717.75, , \n"
+        m = row_major(r[i], p[i])[:3].reshape(-1)
+        adl += f"{t[i] * 1e9:.0f} " + " ".join(f"{v:.6f}" for v in m) + " \n"
+        w = [q_gl[i][3], q_gl[i][0], q_gl[i][1], q_gl[i][2]]
+        ios += f"{t[i] + 1.6e9:.6f}," + ",".join(f"{v:.6f}" for v in list(p[i]) + w) + "\r\n"
+    rel = np.linalg.inv(row_major(r[0], p[0]))
+    r3d_poses = []
+    for i in range(3):
+        m = rel @ row_major(r[i], p[i])
+        r3d_poses.append([num(v) for v in list(xyzw(m[:3, :3])) + list(m[:3, 3])])
+    r3d = json.dumps({"h": 960, "w": 720, "fps": 60, "K": [726.0, 0, 0, 0, 726.0, 0, 361.0, 484.0, 1],
+                      "poses": r3d_poses})
+    polycam = sorted(os.listdir(os.path.join(ROOT, "polycam_corrected", "export", "keyframes", "corrected_cameras")))[:3]
+    scanner = sorted(f for f in os.listdir(os.path.join(ROOT, "scanner3d", "export")) if f.startswith("frame_"))[:3]
+    seeds = {
+        "ok_stray15.csv": stray15,
+        "ok_stray9_crlf.csv": head_lines(fixture_text("stray9", "odometry.csv"), 5),
+        "ok_stray7.csv": head_lines(fixture_text("stray7", "odometry.csv"), 4),
+        "ok_arkit_data_logger.txt": adl,
+        "ok_ios_logger.txt": ios,
+        "ok_native.json": short_frames("native_camera", "capture.json", 3),
+        "ok_native.jsonl": head_lines(fixture_text("native_object_jsonl", "object_track.jsonl"), 4),
+        "ok_record3d.json": r3d,
+        "ok_nerfstudio.json": short_frames("nerfstudio", "transforms.json", 3),
+        "ok_nerfcapture.json": short_frames("nerfcapture", "transforms.json", 3),
+        "ok_record3d.r3d": zipped([("metadata", r3d), ("rgbd/0.jpg", b"\xff\xd8\xff")]),
+        "ok_polycam.zip": zipped([(f"keyframes/corrected_cameras/{n}",
+                                   fixture_text("polycam_corrected", f"keyframes/corrected_cameras/{n}"))
+                                  for n in polycam]),
+        "ok_scanner3d.zip": zipped([(f"scan/{n}", fixture_text("scanner3d", n)) for n in scanner]),
+        "bad_empty.csv": "",
+        "bad_one_frame.csv": head_lines(stray15, 2),
+        "bad_wrong_columns.csv": stray15 + "65575.7, 000003, 1, 2, 3\n" + head_lines(stray15, 2)[-200:],
+        "bad_all_nan.csv": "timestamp, frame, x, y, z, qx, qy, qz, qw\n" +
+                           "".join(f"{i}.5, {i}, nan, nan, nan, nan, nan, nan, nan\n" for i in range(3)),
+        "bad_truncated.zip": zipped([("odometry.csv", stray15)])[:-30],
+        "bad_traversal.zip": zipped([("../odometry.csv", stray15)]),
+    }
+    for name, data in seeds.items():
+        mode = "wb" if isinstance(data, bytes) else "w"
+        with open(os.path.join(CORPUS, name), mode, **({} if mode == "wb" else {"newline": ""})) as f:
+            f.write(data)
+
+
 def main():
     if os.path.isdir(ROOT):
         shutil.rmtree(ROOT)
@@ -274,6 +360,7 @@ def main():
     nerfstudio()
     nerfcapture()
     scanner3d()
+    fuzz_corpus()
 
 
 if __name__ == "__main__":

@@ -313,11 +313,10 @@ pub fn detect_time_unit(raw_times: &[f64]) -> Option<TimeUnit> {
 pub fn split_at_gaps(times_s: &[f64]) -> (Vec<Range<usize>>, Vec<Gap>, Option<f64>) {
     let mut dts: Vec<f64> = times_s.windows(2).map(|w| w[1] - w[0]).collect();
     let Some(median_dt) = median(&mut dts) else {
-        let segments = if times_s.is_empty() {
-            Vec::new()
-        } else {
-            vec![0..times_s.len()]
-        };
+        // Zero or one frame: no interval, at most one segment.
+        let segments = std::iter::once(0..times_s.len())
+            .filter(|r| !r.is_empty())
+            .collect();
         return (segments, Vec::new(), None);
     };
     let mut segments = Vec::new();

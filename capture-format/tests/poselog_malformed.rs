@@ -82,7 +82,7 @@ fn malformed_inputs_give_specific_errors() {
     }
     let face_id = format!(
         r#"{{"fps": 60, "poses": [{}]}}"#,
-        vec!["[0,0,0,1,0,0,0]"; 10].join(",")
+        ["[0,0,0,1,0,0,0]"; 10].join(",")
     );
     let column_major = r#"{"format":"omomo-pose-log","version":1,"kind":"camera","time_unit":"s",
         "frames":[{"timestamp":0,"transform":[1,0,0,0, 0,1,0,0, 0,0,1,0, 1,2,3,1]},
