@@ -42,7 +42,7 @@
 //! rigid) and two-part objects (mop, vacuum), which a caller merges into one
 //! vertex set before encoding.
 
-mod tree;
+pub(crate) mod tree;
 
 use glam::{DVec3, Mat3, Quat, Vec3};
 use rayon::prelude::*;

@@ -14,5 +14,6 @@
 
 pub mod bps;
 pub mod canon;
+pub mod contact;
 pub mod normalize;
 pub mod rng;

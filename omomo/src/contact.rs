@@ -1,0 +1,408 @@
+//! Contact constraints on the stage-1 palms: decide per frame whether each
+//! palm touches the object and, while it does, move it rigidly with the
+//! object.
+//!
+//! Distances are from the palm joint (22 or 23) to the nearest object
+//! **vertex**, like the reference. Everything here works on real frames
+//! only: the reference also scans padded frames, where the zeroed object
+//! transform drags attached palms to the origin; callers drop padding first.
+//!
+//! - [`ContactMode::Reference`] reproduces `process_hand_foot_contact_jpos`
+//!   of `omomo_release`: each hand independently, at the **first** frame `t0`
+//!   closer than 3 cm the palm is attached, and for every later frame,
+//!   whatever the distance, it is placed at `v*(t) + R_t R_t0⁻¹ d` with `v*`
+//!   the nearest vertex at `t0` and `d = p(t0) − v*(t0)`. Since
+//!   `v*(t) = R_t v*_rest + t_t`, that is the palm's object-frame position at
+//!   `t0`, `R_t0ᵀ (p(t0) − t_t0)`, carried rigidly: this module computes it in
+//!   that form. Frame `t0` itself is unchanged; contact is never released.
+//!   Labels are "attached" from `t0` on.
+//! - [`ContactMode::Hysteresis`] (the default) labels contact per frame with
+//!   hysteresis (enter below `enter_distance`, leave above `exit_distance`),
+//!   closes gaps shorter than `min_gap_frames`, drops contacts shorter than
+//!   `min_contact_frames`, and attaches the palm rigidly for each remaining
+//!   span: its object-frame position is fixed for the span, at the mean
+//!   object-frame position of the prediction over the span (the first frame
+//!   under 3 cm is usually still part of the reach, so anchoring there, as
+//!   the reference does, freezes the palm short of the grip). Around each
+//!   span the correction (carried minus free position) is blended in before
+//!   the onset and decays after the release with a smoothstep, over at least
+//!   `blend_frames` and longer when needed to keep its change below
+//!   `max_blend_step` per frame; the palm thus never jumps, and outside the
+//!   blends it follows the prediction exactly.
+//! - [`ContactMode::Off`] leaves the palms alone; labels are the plain
+//!   per-frame test `distance < 3 cm`.
+
+use glam::{Mat3, Quat, Vec3};
+use motion_format::HandContact;
+
+use crate::bps::tree::NearestTree;
+
+/// Palm–vertex distance below which the reference attaches a palm, metres.
+pub const REFERENCE_CONTACT_DISTANCE: f32 = 0.03;
+
+/// Errors of contact processing.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ContactError {
+    /// The object mesh has no vertices.
+    #[error("object mesh has no vertices")]
+    EmptyMesh,
+    /// A mesh vertex is NaN or infinite.
+    #[error("object mesh vertex {index} is not finite: {vertex:?}")]
+    NonFiniteVertex {
+        /// Vertex index.
+        index: usize,
+        /// Its value.
+        vertex: [f32; 3],
+    },
+    /// The per-frame inputs differ in length.
+    #[error("frame counts differ: {poses} object poses, {left} left palms, {right} right palms")]
+    LengthMismatch {
+        /// Object poses given.
+        poses: usize,
+        /// Left palm positions given.
+        left: usize,
+        /// Right palm positions given.
+        right: usize,
+    },
+    /// An object pose is not a finite rigid transform.
+    #[error("object pose of frame {frame} is not finite or has a zero rotation")]
+    InvalidPose {
+        /// Frame index.
+        frame: usize,
+    },
+    /// A palm position is NaN or infinite.
+    #[error("{hand} palm position of frame {frame} is not finite")]
+    NonFinitePalm {
+        /// "left" or "right".
+        hand: &'static str,
+        /// Frame index.
+        frame: usize,
+    },
+    /// The hysteresis settings are inconsistent.
+    #[error("invalid contact settings: {reason}")]
+    InvalidConfig {
+        /// What is wrong.
+        reason: &'static str,
+    },
+}
+
+/// Settings of [`ContactMode::Hysteresis`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HysteresisConfig {
+    /// A free palm closer than this enters contact, metres.
+    pub enter_distance: f32,
+    /// A palm in contact farther than this leaves it, metres (≥ enter).
+    pub exit_distance: f32,
+    /// Contacts shorter than this many frames are dropped.
+    pub min_contact_frames: usize,
+    /// Gaps shorter than this many frames between two contacts are closed.
+    pub min_gap_frames: usize,
+    /// Shortest ease into a contact and out of it, frames.
+    pub blend_frames: usize,
+    /// Largest change of the correction between two frames while easing,
+    /// metres; lengthens the ease when the gap is large.
+    pub max_blend_step: f32,
+}
+
+impl Default for HysteresisConfig {
+    fn default() -> Self {
+        Self {
+            enter_distance: REFERENCE_CONTACT_DISTANCE,
+            exit_distance: 0.06,
+            min_contact_frames: 5,
+            min_gap_frames: 4,
+            blend_frames: 6,
+            max_blend_step: 0.01,
+        }
+    }
+}
+
+impl HysteresisConfig {
+    fn validate(&self) -> Result<(), ContactError> {
+        let reason = if !(self.enter_distance.is_finite() && self.enter_distance > 0.0) {
+            "enter_distance must be a positive number"
+        } else if !(self.exit_distance.is_finite() && self.exit_distance >= self.enter_distance) {
+            "exit_distance must be at least enter_distance"
+        } else if !(self.max_blend_step.is_finite() && self.max_blend_step > 0.0) {
+            "max_blend_step must be a positive number"
+        } else {
+            return Ok(());
+        };
+        Err(ContactError::InvalidConfig { reason })
+    }
+}
+
+/// How palms are constrained to the object.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ContactMode {
+    /// The released code: attach at the first contact, never release.
+    Reference,
+    /// Per-frame contact with hysteresis, release and smooth blending.
+    Hysteresis(HysteresisConfig),
+    /// No constraint.
+    Off,
+}
+
+impl Default for ContactMode {
+    fn default() -> Self {
+        Self::Hysteresis(HysteresisConfig::default())
+    }
+}
+
+/// Corrected palms and contact labels of one sequence.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContactResult {
+    /// Left palm (joint 22) per frame, metres.
+    pub left: Vec<Vec3>,
+    /// Right palm (joint 23) per frame, metres.
+    pub right: Vec<Vec3>,
+    /// Labels per frame.
+    pub contacts: Vec<HandContact>,
+    /// Distance of the *input* left palm to the nearest vertex, per frame.
+    pub left_distance: Vec<f32>,
+    /// Distance of the *input* right palm to the nearest vertex, per frame.
+    pub right_distance: Vec<f32>,
+}
+
+/// Contact processing against one rigid object mesh (the nearest-vertex tree
+/// is built once and reused for every sequence).
+#[derive(Debug)]
+pub struct ContactSolver {
+    vertices: Vec<Vec3>,
+    tree: NearestTree,
+}
+
+/// One object pose as a matrix and translation.
+#[derive(Debug, Clone, Copy)]
+struct Rigid {
+    rotation: Mat3,
+    translation: Vec3,
+}
+
+impl Rigid {
+    fn world_point(self, p: Vec3) -> Vec3 {
+        self.rotation * p + self.translation
+    }
+    fn object_point(self, p: Vec3) -> Vec3 {
+        self.rotation.transpose() * (p - self.translation)
+    }
+}
+
+impl ContactSolver {
+    /// A solver for the mesh with these rest vertices (object frame).
+    pub fn new(rest_vertices: &[Vec3]) -> Result<Self, ContactError> {
+        if rest_vertices.is_empty() {
+            return Err(ContactError::EmptyMesh);
+        }
+        if let Some((index, v)) = rest_vertices
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite())
+        {
+            return Err(ContactError::NonFiniteVertex {
+                index,
+                vertex: v.to_array(),
+            });
+        }
+        Ok(Self {
+            vertices: rest_vertices.to_vec(),
+            tree: NearestTree::new(rest_vertices),
+        })
+    }
+
+    /// Distance of a world point to the nearest vertex of the posed mesh.
+    fn distance(&self, pose: &Rigid, p: Vec3) -> f32 {
+        let q = pose.object_point(p);
+        let nearest = self.tree.nearest(q, None);
+        // Indices come from `vertices`, the slice the tree was built on.
+        self.vertices[nearest.index as usize].distance(q)
+    }
+
+    /// Applies `mode` to predicted palm trajectories. `object_poses` are
+    /// object-to-world `(rotation, translation)` per frame; all three
+    /// sequences have the same length.
+    pub fn solve(
+        &self,
+        mode: &ContactMode,
+        object_poses: &[(Quat, Vec3)],
+        left: &[Vec3],
+        right: &[Vec3],
+    ) -> Result<ContactResult, ContactError> {
+        if left.len() != object_poses.len() || right.len() != object_poses.len() {
+            return Err(ContactError::LengthMismatch {
+                poses: object_poses.len(),
+                left: left.len(),
+                right: right.len(),
+            });
+        }
+        if let ContactMode::Hysteresis(config) = mode {
+            config.validate()?;
+        }
+        let poses = rigid_poses(object_poses)?;
+        for (hand, palms) in [("left", left), ("right", right)] {
+            if let Some(frame) = palms.iter().position(|p| !p.is_finite()) {
+                return Err(ContactError::NonFinitePalm { hand, frame });
+            }
+        }
+        let left_distance: Vec<f32> = poses
+            .iter()
+            .zip(left)
+            .map(|(r, p)| self.distance(r, *p))
+            .collect();
+        let right_distance: Vec<f32> = poses
+            .iter()
+            .zip(right)
+            .map(|(r, p)| self.distance(r, *p))
+            .collect();
+        let solve_hand = |palms: &[Vec3], distances: &[f32]| match mode {
+            ContactMode::Reference => reference_hand(&poses, palms, distances),
+            ContactMode::Hysteresis(config) => hysteresis_hand(config, &poses, palms, distances),
+            ContactMode::Off => (
+                palms.to_vec(),
+                distances
+                    .iter()
+                    .map(|d| *d < REFERENCE_CONTACT_DISTANCE)
+                    .collect(),
+            ),
+        };
+        let (left_out, left_labels) = solve_hand(left, &left_distance);
+        let (right_out, right_labels) = solve_hand(right, &right_distance);
+        Ok(ContactResult {
+            left: left_out,
+            right: right_out,
+            contacts: left_labels
+                .iter()
+                .zip(&right_labels)
+                .map(|(l, r)| HandContact {
+                    left: *l,
+                    right: *r,
+                })
+                .collect(),
+            left_distance,
+            right_distance,
+        })
+    }
+}
+
+fn rigid_poses(poses: &[(Quat, Vec3)]) -> Result<Vec<Rigid>, ContactError> {
+    poses
+        .iter()
+        .enumerate()
+        .map(|(frame, (q, t))| {
+            let len = q.length();
+            if !q.is_finite() || !t.is_finite() || len < 1e-6 {
+                return Err(ContactError::InvalidPose { frame });
+            }
+            Ok(Rigid {
+                rotation: Mat3::from_quat(*q / len),
+                translation: *t,
+            })
+        })
+        .collect()
+}
+
+/// The released rule for one hand.
+fn reference_hand(poses: &[Rigid], palms: &[Vec3], distances: &[f32]) -> (Vec<Vec3>, Vec<bool>) {
+    let mut out = palms.to_vec();
+    let mut labels = vec![false; palms.len()];
+    if let Some(t0) = distances
+        .iter()
+        .position(|d| *d < REFERENCE_CONTACT_DISTANCE)
+    {
+        let attached = poses[t0].object_point(palms[t0]);
+        for t in t0 + 1..palms.len() {
+            out[t] = poses[t].world_point(attached);
+        }
+        labels[t0..].fill(true);
+    }
+    (out, labels)
+}
+
+/// Contact spans `[start, end)` of one hand after hysteresis and clean-up.
+pub fn hysteresis_spans(config: &HysteresisConfig, distances: &[f32]) -> Vec<(usize, usize)> {
+    let mut spans: Vec<(usize, usize)> = Vec::new();
+    let mut start = None;
+    for (t, d) in distances.iter().enumerate() {
+        match start {
+            None if *d < config.enter_distance => start = Some(t),
+            Some(s) if *d > config.exit_distance => {
+                spans.push((s, t));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        spans.push((s, distances.len()));
+    }
+    // Close short gaps, then drop short contacts.
+    let mut merged: Vec<(usize, usize)> = Vec::with_capacity(spans.len());
+    for span in spans {
+        match merged.last_mut() {
+            Some(last) if span.0 - last.1 < config.min_gap_frames => last.1 = span.1,
+            _ => merged.push(span),
+        }
+    }
+    merged.retain(|(s, e)| e - s >= config.min_contact_frames);
+    merged
+}
+
+/// Hysteresis labelling and rigid attachment with easing for one hand.
+fn hysteresis_hand(
+    config: &HysteresisConfig,
+    poses: &[Rigid],
+    palms: &[Vec3],
+    distances: &[f32],
+) -> (Vec<Vec3>, Vec<bool>) {
+    let frames = palms.len();
+    let mut out = palms.to_vec();
+    let mut labels = vec![false; frames];
+    let spans = hysteresis_spans(config, distances);
+    // Frames needed to ease over a gap without the correction changing by
+    // more than `max_blend_step` a frame (smoothstep's steepest slope is 1.5
+    // per unit of its argument).
+    let ease_length = |gap: f32| {
+        let needed = (1.5 * gap / config.max_blend_step).ceil() as usize;
+        config.blend_frames.max(needed).max(1)
+    };
+    for (i, &(start, end)) in spans.iter().enumerate() {
+        // Where the palm holds the object: the mean object-frame position of
+        // the prediction over the span (the first frame of a contact is
+        // usually still part of the reach).
+        let sum: Vec3 = (start..end).map(|t| poses[t].object_point(palms[t])).sum();
+        let held = sum / (end - start) as f32;
+        let carried = |t: usize| poses[t].world_point(held);
+        // The free trajectory is what `out` holds outside this span: the
+        // prediction plus whatever an earlier span's ease-out still adds.
+        let delta_in = carried(start) - out[start];
+        let free_last = out[end - 1];
+
+        // Ease in: add the onset correction gradually before the onset,
+        // never reaching back into the previous span.
+        let previous_end = if i == 0 { 0 } else { spans[i - 1].1 };
+        let length = ease_length(delta_in.length()).min(start - previous_end);
+        for k in 0..length {
+            let w = smoothstep((k + 1) as f32 / (length + 1) as f32);
+            out[start - length + k] += w * delta_in;
+        }
+        for (k, palm) in out[start..end].iter_mut().enumerate() {
+            *palm = carried(start + k);
+        }
+        labels[start..end].fill(true);
+
+        // Ease out: let the release correction decay after the release.
+        let delta_out = carried(end - 1) - free_last;
+        let length = ease_length(delta_out.length()).min(frames - end);
+        for k in 0..length {
+            let w = smoothstep((k + 1) as f32 / (length + 1) as f32);
+            out[end + k] += (1.0 - w) * delta_out;
+        }
+    }
+    (out, labels)
+}
+
+fn smoothstep(x: f32) -> f32 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}

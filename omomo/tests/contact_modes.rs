@@ -1,0 +1,373 @@
+//! Contact constraints on a synthetic grab – carry – release – walk away –
+//! re-grab clip with known contact frames.
+
+use glam::{Quat, Vec3};
+use motion_format::synthetic::box_mesh;
+use omomo::contact::{
+    ContactError, ContactMode, ContactSolver, HysteresisConfig, REFERENCE_CONTACT_DISTANCE,
+};
+
+const FRAMES: usize = 240;
+/// Ground-truth contact spans of the right palm, `[start, end)`.
+const GT_SPANS: [(usize, usize); 2] = [(45, 125), (190, 240)];
+/// Where the right palm holds the box, object frame: 1 cm off the +x face.
+const GRIP: Vec3 = Vec3::new(0.21, 0.0, 0.05);
+
+fn smoothstep(x: f32) -> f32 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+/// Piecewise smooth interpolation through `(frame, value)` keys.
+fn keyed<T: Copy>(keys: &[(usize, T)], t: usize, lerp: impl Fn(T, T, f32) -> T) -> T {
+    for pair in keys.windows(2) {
+        let ((a, va), (b, vb)) = (pair[0], pair[1]);
+        if t <= b {
+            return lerp(
+                va,
+                vb,
+                smoothstep((t.saturating_sub(a)) as f32 / (b - a) as f32),
+            );
+        }
+    }
+    keys[keys.len() - 1].1
+}
+
+/// The box (8 s at 30 fps): at rest, carried (lifted, turned), set down,
+/// left alone, re-grabbed and carried again. Speeds stay below 1 m/s.
+fn object_pose(t: usize) -> (Quat, Vec3) {
+    let a = Vec3::new(1.0, 0.0, 0.15);
+    let b = Vec3::new(1.8, 0.5, 0.15);
+    let c = Vec3::new(2.3, 1.0, 0.15);
+    let keys = [
+        (0, (a, 0.0)),
+        (60, (a, 0.0)),
+        (110, (b, 0.8)),
+        (200, (b, 0.8)),
+        (235, (c, 0.3)),
+        (239, (c, 0.3)),
+    ];
+    let (mut p, yaw) = keyed(&keys, t, |(p0, y0), (p1, y1), w| {
+        (p0.lerp(p1, w), y0 + (y1 - y0) * w)
+    });
+    // Lifted by up to 20 cm while carried.
+    if (60..110).contains(&t) {
+        p.z += 0.2 * (std::f32::consts::PI * (t - 60) as f32 / 50.0).sin();
+    }
+    (Quat::from_rotation_z(yaw), p)
+}
+
+/// An object-frame point carried by the box at frame `t`.
+fn on_box(t: usize, local: Vec3) -> Vec3 {
+    let (q, p) = object_pose(t);
+    q * local + p
+}
+
+/// Ground-truth right palm: attached during the spans; otherwise reaching,
+/// leaving straight off the gripped face, waiting half a metre away.
+fn gt_right(t: usize) -> Vec3 {
+    if GT_SPANS.iter().any(|(s, e)| (*s..*e).contains(&t)) {
+        return on_box(t, GRIP);
+    }
+    let start = on_box(0, GRIP + Vec3::new(0.4, -0.2, 0.3));
+    let away = on_box(125, GRIP + Vec3::new(0.5, 0.0, 0.2));
+    let free = [
+        (0, start),
+        (20, start),
+        (45, on_box(45, GRIP)),
+        (125, on_box(124, GRIP)),
+        (150, away),
+        (165, away),
+        (190, on_box(190, GRIP)),
+    ];
+    keyed(&free, t, |a, b, w| a.lerp(b, w))
+}
+
+/// What stage 1 might predict: the truth plus a slow drift and a jitter, and
+/// one smooth wobble of 3.5 cm off the box during the first carry.
+fn predicted_right(t: usize) -> Vec3 {
+    let tf = t as f32;
+    let drift = Vec3::new(
+        (0.11 * tf).sin(),
+        (0.07 * tf + 1.0).cos(),
+        (0.05 * tf).sin(),
+    ) * 0.012;
+    let jitter = Vec3::new((2.3 * tf).sin(), (3.1 * tf).cos(), (1.7 * tf + 0.5).sin()) * 0.002;
+    let (q, _) = object_pose(t);
+    let bump = if (80..92).contains(&t) {
+        (std::f32::consts::PI * (tf - 80.0) / 12.0).sin()
+    } else {
+        0.0
+    };
+    let wobble = q * Vec3::X * (0.035 * bump);
+    gt_right(t) + drift + jitter + wobble
+}
+
+/// The left palm stays well away from the box the whole time.
+fn predicted_left(t: usize) -> Vec3 {
+    gt_right(t) + Vec3::new(-0.2, 0.6, 0.1)
+}
+
+struct Clip {
+    solver: ContactSolver,
+    poses: Vec<(Quat, Vec3)>,
+    left: Vec<Vec3>,
+    right: Vec<Vec3>,
+    gt: Vec<bool>,
+}
+
+fn clip() -> Clip {
+    let (vertices, _) = box_mesh(Vec3::new(0.4, 0.3, 0.3), 15);
+    Clip {
+        solver: ContactSolver::new(&vertices).expect("solver"),
+        poses: (0..FRAMES).map(object_pose).collect(),
+        left: (0..FRAMES).map(predicted_left).collect(),
+        right: (0..FRAMES).map(predicted_right).collect(),
+        gt: (0..FRAMES)
+            .map(|t| GT_SPANS.iter().any(|(s, e)| (*s..*e).contains(&t)))
+            .collect(),
+    }
+}
+
+fn f1(pred: &[bool], gt: &[bool]) -> f32 {
+    let tp = pred.iter().zip(gt).filter(|(p, g)| **p && **g).count() as f32;
+    let fp = pred.iter().zip(gt).filter(|(p, g)| **p && !**g).count() as f32;
+    let fn_ = pred.iter().zip(gt).filter(|(p, g)| !**p && **g).count() as f32;
+    if tp == 0.0 {
+        0.0
+    } else {
+        2.0 * tp / (2.0 * tp + fp + fn_)
+    }
+}
+
+#[test]
+fn hysteresis_labels_match_ground_truth() {
+    let c = clip();
+    let out = c
+        .solver
+        .solve(&ContactMode::default(), &c.poses, &c.left, &c.right)
+        .expect("solve");
+    let right: Vec<bool> = out.contacts.iter().map(|h| h.right).collect();
+    let score = f1(&right, &c.gt);
+    assert!(score > 0.9, "hysteresis F1 {score}");
+    assert!(
+        out.contacts.iter().all(|h| !h.left),
+        "left palm never touches"
+    );
+    // The wobble during the carry does not break the contact ...
+    assert!(right[75..95].iter().all(|r| *r));
+    // ... which a plain 3 cm threshold does.
+    let plain = c
+        .solver
+        .solve(&ContactMode::Off, &c.poses, &c.left, &c.right)
+        .expect("off");
+    assert!(plain.contacts[80..92].iter().any(|h| !h.right));
+    assert_eq!(plain.right, c.right, "off mode leaves the palms alone");
+}
+
+#[test]
+fn reference_mode_never_releases() {
+    let c = clip();
+    let reference = c
+        .solver
+        .solve(&ContactMode::Reference, &c.poses, &c.left, &c.right)
+        .expect("reference");
+    let hysteresis = c
+        .solver
+        .solve(&ContactMode::default(), &c.poses, &c.left, &c.right)
+        .expect("hysteresis");
+    let ref_labels: Vec<bool> = reference.contacts.iter().map(|h| h.right).collect();
+    let first = ref_labels
+        .iter()
+        .position(|r| *r)
+        .expect("reference attaches");
+    assert!(ref_labels[first..].iter().all(|r| *r), "reference releases");
+    assert!(f1(&ref_labels, &c.gt) < 0.9);
+    // While the person waits away from the box (150..165), the reference
+    // palm stays on the box and the hysteresis palm follows the prediction.
+    let (vertices, _) = box_mesh(Vec3::new(0.4, 0.3, 0.3), 15);
+    let (q150, p150) = c.poses[150];
+    let held = q150.inverse() * (reference.right[150] - p150);
+    for t in 150..165 {
+        let (q, p) = c.poses[t];
+        // Rigidly attached: the same object-frame point, on the box ...
+        assert!(
+            (q.inverse() * (reference.right[t] - p) - held).length() < 1e-4,
+            "frame {t}"
+        );
+        let on_box = vertices
+            .iter()
+            .map(|v| (q * *v + p).distance(reference.right[t]))
+            .fold(f32::INFINITY, f32::min);
+        assert!(
+            on_box < REFERENCE_CONTACT_DISTANCE + 0.01,
+            "frame {t}: {on_box} m off the box"
+        );
+        // ... while the person is far away.
+        assert!(gt_right(t).distance(reference.right[t]) > 0.4);
+        assert!(hysteresis.right[t].distance(c.right[t]) < 1e-4, "frame {t}");
+        assert!(!hysteresis.contacts[t].right);
+    }
+}
+
+#[test]
+fn hysteresis_output_has_no_jumps_at_onset_or_release() {
+    let c = clip();
+    let out = c
+        .solver
+        .solve(&ContactMode::default(), &c.poses, &c.left, &c.right)
+        .expect("solve");
+    let labels: Vec<bool> = out.contacts.iter().map(|h| h.right).collect();
+    let correction = |t: usize| out.right[t] - c.right[t];
+    for t in 1..FRAMES {
+        let step = out.right[t].distance(out.right[t - 1]);
+        if labels[t - 1] && labels[t] {
+            // Attached: the palm moves exactly with the box.
+            let (q0, p0) = c.poses[t - 1];
+            let (q1, p1) = c.poses[t];
+            let carried = q1 * (q0.inverse() * (out.right[t - 1] - p0)) + p1;
+            assert!(carried.distance(out.right[t]) < 1e-4, "frame {t}");
+        } else {
+            // Free, easing, onset or release: the correction (output minus
+            // prediction) changes by less than 2 cm a frame, so the output
+            // never steps more than 2 cm beyond the prediction's own step.
+            let dc = (correction(t) - correction(t - 1)).length();
+            assert!(dc <= 0.02, "frame {t}: correction jumps {dc} m");
+            let pred_step = c.right[t].distance(c.right[t - 1]);
+            assert!(step <= pred_step + 0.02, "frame {t}: step {step}");
+        }
+    }
+    // It is a real correction, eased out completely after the release.
+    let release = (1..FRAMES)
+        .find(|t| labels[t - 1] && !labels[*t])
+        .expect("a release");
+    assert!(
+        correction(release - 1).length() > 0.005,
+        "nothing to ease out"
+    );
+    assert!(
+        correction(release + 30).length() < 1e-4,
+        "ease-out did not finish"
+    );
+    // While attached, the palm keeps its place on the box, at the grip.
+    for (start, end) in spans(&labels) {
+        let (q0, p0) = c.poses[start];
+        let held = q0.inverse() * (out.right[start] - p0);
+        assert!(held.distance(GRIP) < 0.02, "held at {held}, grip {GRIP}");
+        for t in start..end {
+            let (q, p) = c.poses[t];
+            assert!(
+                (q.inverse() * (out.right[t] - p) - held).length() < 1e-4,
+                "frame {t}"
+            );
+        }
+    }
+}
+
+fn spans(labels: &[bool]) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut start = None;
+    for (t, l) in labels.iter().chain([&false]).enumerate() {
+        match (start, *l) {
+            (None, true) => start = Some(t),
+            (Some(s), false) => {
+                out.push((s, t));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+#[test]
+fn reference_mode_equals_the_released_formula() {
+    // process_hand_foot_contact_jpos: v* = nearest vertex at t0, d = p(t0) -
+    // v*(t0), p(t) = v*(t) + R_t R_t0^-1 d for t > t0.
+    let c = clip();
+    let (vertices, _) = box_mesh(Vec3::new(0.4, 0.3, 0.3), 15);
+    let out = c
+        .solver
+        .solve(&ContactMode::Reference, &c.poses, &c.left, &c.right)
+        .expect("solve");
+    let moved = |t: usize, v: Vec3| c.poses[t].0 * v + c.poses[t].1;
+    let nearest = |t: usize, p: Vec3| {
+        vertices
+            .iter()
+            .map(|v| (moved(t, *v).distance(p), *v))
+            .fold(
+                (f32::INFINITY, Vec3::ZERO),
+                |a, b| if b.0 < a.0 { b } else { a },
+            )
+    };
+    let t0 = (0..FRAMES)
+        .find(|t| nearest(*t, c.right[*t]).0 < REFERENCE_CONTACT_DISTANCE)
+        .expect("contact");
+    let v_star = nearest(t0, c.right[t0]).1;
+    let d = c.right[t0] - moved(t0, v_star);
+    let r0_inv = c.poses[t0].0.inverse();
+    assert_eq!(out.right[t0], c.right[t0], "t0 itself is unchanged");
+    for t in 0..t0 {
+        assert_eq!(out.right[t], c.right[t]);
+    }
+    for t in t0 + 1..FRAMES {
+        let want = moved(t, v_star) + c.poses[t].0 * (r0_inv * d);
+        assert!(out.right[t].distance(want) < 1e-5, "frame {t}");
+    }
+    assert_eq!(out.left, c.left, "the far left palm is never attached");
+}
+
+#[test]
+fn distances_are_to_the_nearest_vertex() {
+    let c = clip();
+    let (vertices, _) = box_mesh(Vec3::new(0.4, 0.3, 0.3), 15);
+    let out = c
+        .solver
+        .solve(&ContactMode::Off, &c.poses, &c.left, &c.right)
+        .expect("solve");
+    for t in (0..FRAMES).step_by(7) {
+        let (q, p) = c.poses[t];
+        let brute = vertices
+            .iter()
+            .map(|v| (q * *v + p).distance(c.right[t]))
+            .fold(f32::INFINITY, f32::min);
+        assert!((out.right_distance[t] - brute).abs() < 1e-5);
+    }
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let c = clip();
+    assert!(matches!(
+        c.solver
+            .solve(&ContactMode::default(), &c.poses, &c.left[1..], &c.right),
+        Err(ContactError::LengthMismatch { .. })
+    ));
+    let bad = ContactMode::Hysteresis(HysteresisConfig {
+        exit_distance: 0.01,
+        ..Default::default()
+    });
+    assert!(matches!(
+        c.solver.solve(&bad, &c.poses, &c.left, &c.right),
+        Err(ContactError::InvalidConfig { .. })
+    ));
+    let mut right = c.right.clone();
+    right[3].x = f32::NAN;
+    assert!(matches!(
+        c.solver
+            .solve(&ContactMode::Reference, &c.poses, &c.left, &right),
+        Err(ContactError::NonFinitePalm {
+            hand: "right",
+            frame: 3
+        })
+    ));
+    assert!(matches!(
+        ContactSolver::new(&[]),
+        Err(ContactError::EmptyMesh)
+    ));
+    let empty = c
+        .solver
+        .solve(&ContactMode::default(), &[], &[], &[])
+        .expect("no frames");
+    assert!(empty.contacts.is_empty());
+}
