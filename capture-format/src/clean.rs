@@ -193,7 +193,7 @@ fn orthonormal_error(m: DMat3) -> Result<f64, RotationDefect> {
         return Err(RotationDefect::NotFinite);
     }
     let det = m.determinant();
-    if det <= 0.0 {
+    if det.is_nan() || det <= 0.0 {
         return Err(RotationDefect::Reflection { det });
     }
     let gram = m.transpose() * m - DMat3::IDENTITY;
@@ -201,7 +201,8 @@ fn orthonormal_error(m: DMat3) -> Result<f64, RotationDefect> {
         + gram.y_axis.length_squared()
         + gram.z_axis.length_squared())
     .sqrt();
-    if error >= MAX_ORTHONORMAL_ERROR {
+    // Huge entries overflow to inf − inf = NaN: refuse those too.
+    if error.is_nan() || error >= MAX_ORTHONORMAL_ERROR {
         return Err(RotationDefect::NotOrthonormal { error });
     }
     Ok(error)
@@ -252,7 +253,7 @@ pub fn normalize_quat(q: DQuat) -> Result<DQuat, RotationDefect> {
         return Err(RotationDefect::NotFinite);
     }
     let error = (q.length_squared() - 1.0).abs();
-    if error >= 2.0 * MAX_ORTHONORMAL_ERROR {
+    if error.is_nan() || error >= 2.0 * MAX_ORTHONORMAL_ERROR {
         return Err(RotationDefect::NotOrthonormal { error });
     }
     Ok(q.normalize())
@@ -452,7 +453,8 @@ pub(crate) fn clean(
     let mut dropped = Vec::new();
     let mut warnings = Vec::new();
     rows.retain(|r| {
-        let ok = r.time.is_finite();
+        // Beyond 1e300 differences between timestamps can overflow.
+        let ok = r.time.is_finite() && r.time.abs() < 1e300;
         if !ok {
             record(&mut dropped, DropReason::NanTimestamp, r.row);
         }
@@ -650,4 +652,34 @@ pub(crate) fn clean(
         native_rate_hz: 1.0 / median_dt,
         warnings,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overflowing_matrices_and_quaternions_are_refused() {
+        let huge = DMat3::from_diagonal(DVec3::splat(1e300));
+        assert!(orthonormalize(huge).is_err());
+        assert!(quat_from_matrix(huge).is_err());
+        let skew =
+            DMat3::from_cols_array(&[1e200, 1e200, 0.0, -1e200, 1e200, 0.0, 0.0, 0.0, 1e200]);
+        assert!(quat_from_matrix(skew).is_err());
+        assert!(normalize_quat(DQuat::from_xyzw(1e300, 1e300, 0.0, 0.0)).is_err());
+        assert!(normalize_quat(DQuat::from_xyzw(0.0, 0.0, 0.0, 0.0)).is_err());
+    }
+
+    #[test]
+    fn gaps_split_segments() {
+        let times = [0.0, 0.1, 0.2, 0.5, 0.6, 0.7];
+        let (segments, gaps, median) = split_at_gaps(&times);
+        assert_eq!(segments, vec![0..3, 3..6]);
+        assert_eq!(gaps.len(), 1);
+        assert!((gaps[0].after_time_s - 0.2).abs() < 1e-12);
+        assert!((gaps[0].duration_s - 0.3).abs() < 1e-12);
+        assert!((median.unwrap() - 0.1).abs() < 1e-12);
+        assert_eq!(split_at_gaps(&[1.0]).0, vec![0..1]);
+        assert!(split_at_gaps(&[]).0.is_empty());
+    }
 }

@@ -271,7 +271,10 @@ impl InputFiles {
         limits: &ZipLimits,
         keep: &dyn Fn(&str) -> bool,
     ) -> Result<Self, InputError> {
-        let base = name.rsplit(['/', '\\']).next().unwrap_or(name).to_string();
+        let base = match name.rsplit(['/', '\\']).next() {
+            Some(base) if !base.is_empty() => base.to_string(),
+            _ => "upload".to_string(),
+        };
         if looks_like_zip(&bytes) {
             return read_zip(io::Cursor::new(bytes), &base, limits, keep);
         }

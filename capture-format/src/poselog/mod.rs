@@ -189,7 +189,8 @@ pub struct ParsedPoseLog {
     pub frames_kept: usize,
     /// Rows not kept, by reason.
     pub dropped: Vec<DroppedFrames>,
-    /// Time spans of tracking loss, seconds from the first kept frame.
+    /// Time spans of tracking loss `(first lost row, last lost row)`,
+    /// seconds from the first kept frame (negative before it).
     pub tracking_loss: Vec<(f64, f64)>,
     /// Frame index ranges between gaps (never interpolate across them).
     pub segments: Vec<Range<usize>>,

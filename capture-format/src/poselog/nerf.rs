@@ -41,11 +41,14 @@ fn intrinsics(obj: &Map<String, Value>, global: Option<Intrinsics>) -> Option<In
 /// → 12), for ordering frames without timestamps.
 fn path_number(path: &str) -> Option<u64> {
     let name = path.rsplit('/').next().unwrap_or(path);
-    let end = name.rfind(|c: char| c.is_ascii_digit())? + 1;
-    let start = name[..end]
-        .rfind(|c: char| !c.is_ascii_digit())
-        .map_or(0, |i| i + 1);
-    name[start..end].parse().ok()
+    let mut digits: Vec<char> = name
+        .chars()
+        .rev()
+        .skip_while(|c| !c.is_ascii_digit())
+        .take_while(char::is_ascii_digit)
+        .collect();
+    digits.reverse();
+    digits.into_iter().collect::<String>().parse().ok()
 }
 
 fn matrix(file: &str, i: usize, frame: &Map<String, Value>) -> Result<Vec<f64>, PoseLogError> {
@@ -184,4 +187,18 @@ pub(crate) fn parse(
     let mut source = Source::camera(format, file, conventions);
     source.warnings = warnings;
     Ok(source.finish(cleaned))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::path_number;
+
+    #[test]
+    fn frame_numbers_come_from_the_last_digit_run() {
+        assert_eq!(path_number("images/frame_00012.png"), Some(12));
+        assert_eq!(path_number("images/7"), Some(7));
+        assert_eq!(path_number("a1/é12ü.jpg"), Some(12));
+        assert_eq!(path_number("images/none.png"), None);
+        assert_eq!(path_number("99999999999999999999999.png"), None);
+    }
 }
