@@ -38,16 +38,20 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod bvh;
 pub mod error;
-
+pub mod glb;
 pub mod json;
 pub mod motion;
-
+pub mod npz;
 pub mod rotation;
 pub mod skeleton;
 pub mod synthetic;
 
+pub use bvh::{BvhClip, BvhJoint, read_bvh, write_bvh};
 pub use error::MotionError;
+pub use glb::write_glb;
 pub use json::{read_json, read_jsonl, write_json, write_jsonl};
 pub use motion::{HandContact, HumanMotion, MotionMetadata, ObjectAnimation};
+pub use npz::write_npz;
 pub use skeleton::{JOINT_COUNT, JOINT_NAMES, PARENTS, ROTATED_JOINT_COUNT, Skeleton};

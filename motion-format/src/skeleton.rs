@@ -169,6 +169,20 @@ impl Skeleton {
         lengths
     }
 
+    /// How much bigger this body is than [`Self::default_body`]: the ratio of
+    /// the summed bone lengths (1 for the default body, `h / 1.70` for
+    /// [`Self::scaled`]`(h)`).
+    pub fn size_factor(&self) -> f32 {
+        let sum = |s: &Skeleton| s.bone_lengths().iter().sum::<f32>();
+        sum(self) / sum(&Self::default_body())
+    }
+
+    /// Estimated stature (floor to crown), metres: [`DEFAULT_STATURE_M`]
+    /// times [`Self::size_factor`].
+    pub fn stature_m(&self) -> f32 {
+        DEFAULT_STATURE_M * self.size_factor()
+    }
+
     /// Forward kinematics: the world position of every joint and the global
     /// rotation of every rotated joint, from the root (pelvis) world position
     /// and the local rotations (the root's local rotation is its global one).
