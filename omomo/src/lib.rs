@@ -17,3 +17,4 @@ pub mod canon;
 pub mod contact;
 pub mod normalize;
 pub mod rng;
+pub mod windows;
