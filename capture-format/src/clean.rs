@@ -29,86 +29,31 @@
 //!    the median interval are gaps, which split the track into segments that
 //!    are never interpolated across.
 
-use std::ops::{Range, RangeInclusive};
+mod rotation;
+mod timing;
+
+use std::ops::Range;
 
 use glam::{DMat3, DQuat, DVec3};
+
+pub use rotation::{
+    MAX_ORTHONORMAL_ERROR, RotationDefect, normalize_quat, orthonormalize, quat_from_matrix,
+    unify_hemispheres,
+};
+pub use timing::{
+    GAP_FACTOR, Gap, PLAUSIBLE_DT_S, TimeUnit, detect_time_unit, median, median_interval,
+    split_at_gaps,
+};
 
 use crate::geometry::{RigidPose, gl_cv_flip};
 use crate::poselog::PoseLogError;
 use crate::track::{CameraFrame, CameraTrack, Intrinsics, SourceWorld, TrackingState};
-
-/// Plausible median frame interval of a capture, seconds (240 Hz to 0.5 Hz).
-pub const PLAUSIBLE_DT_S: RangeInclusive<f64> = (1.0 / 240.0)..=2.0;
-
-/// An interval longer than this many median intervals is a gap.
-pub const GAP_FACTOR: f64 = 1.5;
-
-/// Largest ‖RᵀR − I‖_F that is repaired rather than rejected.
-pub const MAX_ORTHONORMAL_ERROR: f64 = 1e-2;
-
-/// Below this ‖RᵀR − I‖_F a matrix is converted without repair (float32
-/// round-off).
-const REPAIR_THRESHOLD: f64 = 1e-5;
 
 /// Components below this make a pose "exactly" identity.
 const IDENTITY_EPS: f64 = 1e-6;
 
 /// Timestamps closer than this (seconds) are duplicates.
 const DUPLICATE_EPS_S: f64 = 1e-9;
-
-/// The unit of a source's timestamps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum TimeUnit {
-    /// Seconds.
-    Seconds,
-    /// Milliseconds.
-    Milliseconds,
-    /// Microseconds.
-    Microseconds,
-    /// Nanoseconds.
-    Nanoseconds,
-}
-
-impl TimeUnit {
-    /// All units, largest first.
-    pub const ALL: [TimeUnit; 4] = [
-        TimeUnit::Seconds,
-        TimeUnit::Milliseconds,
-        TimeUnit::Microseconds,
-        TimeUnit::Nanoseconds,
-    ];
-
-    /// Seconds per unit.
-    pub fn seconds(self) -> f64 {
-        match self {
-            TimeUnit::Seconds => 1.0,
-            TimeUnit::Milliseconds => 1e-3,
-            TimeUnit::Microseconds => 1e-6,
-            TimeUnit::Nanoseconds => 1e-9,
-        }
-    }
-
-    /// The short name used in files: `s`, `ms`, `us`, `ns`.
-    pub fn name(self) -> &'static str {
-        match self {
-            TimeUnit::Seconds => "s",
-            TimeUnit::Milliseconds => "ms",
-            TimeUnit::Microseconds => "us",
-            TimeUnit::Nanoseconds => "ns",
-        }
-    }
-
-    /// Parses `s`, `ms`, `us` (or `µs`), `ns`.
-    pub fn from_name(name: &str) -> Option<Self> {
-        match name {
-            "s" => Some(TimeUnit::Seconds),
-            "ms" => Some(TimeUnit::Milliseconds),
-            "us" | "µs" => Some(TimeUnit::Microseconds),
-            "ns" => Some(TimeUnit::Nanoseconds),
-            _ => None,
-        }
-    }
-}
 
 /// Why rows were not kept.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -159,183 +104,6 @@ pub struct DroppedFrames {
     /// The first such row: a 1-based line number for text formats, a 0-based
     /// frame index for JSON arrays and frame-file folders.
     pub first_row: usize,
-}
-
-/// A time gap in a cleaned track (never interpolated across).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Gap {
-    /// Time of the last frame before the gap, seconds from the first frame.
-    pub after_time_s: f64,
-    /// Length of the interval, seconds.
-    pub duration_s: f64,
-}
-
-/// What is wrong with a rotation.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum RotationDefect {
-    /// A value is NaN or infinite, or the quaternion is zero.
-    NotFinite,
-    /// ‖RᵀR − I‖_F (or |‖q‖² − 1| for a quaternion) is too large.
-    NotOrthonormal {
-        /// The measured error.
-        error: f64,
-    },
-    /// det(R) ≤ 0: a reflection, not a rotation.
-    Reflection {
-        /// The determinant.
-        det: f64,
-    },
-}
-
-/// Checks that `m` is close to a rotation; returns ‖RᵀR − I‖_F.
-fn orthonormal_error(m: DMat3) -> Result<f64, RotationDefect> {
-    if !m.is_finite() {
-        return Err(RotationDefect::NotFinite);
-    }
-    let det = m.determinant();
-    if det.is_nan() || det <= 0.0 {
-        return Err(RotationDefect::Reflection { det });
-    }
-    let gram = m.transpose() * m - DMat3::IDENTITY;
-    let error = (gram.x_axis.length_squared()
-        + gram.y_axis.length_squared()
-        + gram.z_axis.length_squared())
-    .sqrt();
-    // Huge entries overflow to inf − inf = NaN: refuse those too.
-    if error.is_nan() || error >= MAX_ORTHONORMAL_ERROR {
-        return Err(RotationDefect::NotOrthonormal { error });
-    }
-    Ok(error)
-}
-
-/// `U Vᵀ` of the SVD `m = U Σ Vᵀ`: the rotation nearest to `m` in the
-/// Frobenius norm (the orthogonal factor of the polar decomposition).
-fn polar_rotation(m: DMat3, error: f64) -> Result<DMat3, RotationDefect> {
-    let na = nalgebra::Matrix3::from_column_slice(&m.to_cols_array());
-    let svd = na.svd(true, true);
-    match (svd.u, svd.v_t) {
-        (Some(u), Some(v_t)) => {
-            let r = u * v_t;
-            let mut cols = [0.0; 9];
-            cols.copy_from_slice(r.as_slice());
-            Ok(DMat3::from_cols_array(&cols))
-        }
-        // Both factors were requested, so this arm is unreachable; treat it
-        // as a defect rather than panicking.
-        _ => Err(RotationDefect::NotOrthonormal { error }),
-    }
-}
-
-/// The nearest rotation to `m`, by polar decomposition (via nalgebra's SVD),
-/// when ‖RᵀR − I‖_F < [`MAX_ORTHONORMAL_ERROR`] and det > 0.
-pub fn orthonormalize(m: DMat3) -> Result<DMat3, RotationDefect> {
-    let error = orthonormal_error(m)?;
-    polar_rotation(m, error)
-}
-
-/// A unit quaternion from a rotation matrix, with the checks of
-/// [`orthonormalize`]. At round-off level (‖RᵀR − I‖_F < 1e-5: float32, or
-/// six-decimal text) the matrix is converted directly (within ~1e-5 rad of the polar result),
-/// which skips the SVD.
-pub fn quat_from_matrix(m: DMat3) -> Result<DQuat, RotationDefect> {
-    let error = orthonormal_error(m)?;
-    let rotation = if error < REPAIR_THRESHOLD {
-        m
-    } else {
-        polar_rotation(m, error)?
-    };
-    Ok(DQuat::from_mat3(&rotation).normalize())
-}
-
-/// A unit quaternion from a possibly slightly unnormalised one.
-pub fn normalize_quat(q: DQuat) -> Result<DQuat, RotationDefect> {
-    if !q.is_finite() || q.length_squared() < 1e-12 {
-        return Err(RotationDefect::NotFinite);
-    }
-    let error = (q.length_squared() - 1.0).abs();
-    if error.is_nan() || error >= 2.0 * MAX_ORTHONORMAL_ERROR {
-        return Err(RotationDefect::NotOrthonormal { error });
-    }
-    Ok(q.normalize())
-}
-
-/// Negates quaternions so that each lies in the hemisphere of its
-/// predecessor; returns how many were negated.
-pub fn unify_hemispheres(quats: &mut [DQuat]) -> usize {
-    let mut flips = 0;
-    for i in 1..quats.len() {
-        if quats[i].dot(quats[i - 1]) < 0.0 {
-            quats[i] = -quats[i];
-            flips += 1;
-        }
-    }
-    flips
-}
-
-/// The median of a list (NaN-free), `None` when empty.
-pub fn median(values: &mut [f64]) -> Option<f64> {
-    if values.is_empty() {
-        return None;
-    }
-    values.sort_by(f64::total_cmp);
-    let mid = values.len() / 2;
-    Some(if values.len() % 2 == 1 {
-        values[mid]
-    } else {
-        0.5 * (values[mid - 1] + values[mid])
-    })
-}
-
-/// Median of the positive intervals between sorted copies of `times`.
-pub fn median_interval(times: &[f64]) -> Option<f64> {
-    let mut sorted: Vec<f64> = times.iter().copied().filter(|t| t.is_finite()).collect();
-    sorted.sort_by(f64::total_cmp);
-    let mut dts: Vec<f64> = sorted
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .filter(|dt| *dt > 0.0)
-        .collect();
-    median(&mut dts)
-}
-
-/// The unit that puts the median interval of `raw_times` in
-/// [`PLAUSIBLE_DT_S`]. The units are 1000× apart and the range spans 480×,
-/// so at most one fits; `None` when none does.
-pub fn detect_time_unit(raw_times: &[f64]) -> Option<TimeUnit> {
-    let dt = median_interval(raw_times)?;
-    TimeUnit::ALL
-        .into_iter()
-        .find(|unit| PLAUSIBLE_DT_S.contains(&(dt * unit.seconds())))
-}
-
-/// Splits sorted frame times at gaps longer than [`GAP_FACTOR`] × the median
-/// interval. Returns the segments (frame index ranges), the gaps and the
-/// median interval.
-pub fn split_at_gaps(times_s: &[f64]) -> (Vec<Range<usize>>, Vec<Gap>, Option<f64>) {
-    let mut dts: Vec<f64> = times_s.windows(2).map(|w| w[1] - w[0]).collect();
-    let Some(median_dt) = median(&mut dts) else {
-        // Zero or one frame: no interval, at most one segment.
-        let segments = std::iter::once(0..times_s.len())
-            .filter(|r| !r.is_empty())
-            .collect();
-        return (segments, Vec::new(), None);
-    };
-    let mut segments = Vec::new();
-    let mut gaps = Vec::new();
-    let mut start = 0;
-    for i in 1..times_s.len() {
-        let dt = times_s[i] - times_s[i - 1];
-        if dt > GAP_FACTOR * median_dt {
-            segments.push(start..i);
-            gaps.push(Gap {
-                after_time_s: times_s[i - 1],
-                duration_s: dt,
-            });
-            start = i;
-        }
-    }
-    segments.push(start..times_s.len());
-    (segments, gaps, Some(median_dt))
 }
 
 /// The mean world-down direction (world −y) seen in GL camera axes over a
@@ -652,34 +420,4 @@ pub(crate) fn clean(
         native_rate_hz: 1.0 / median_dt,
         warnings,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn overflowing_matrices_and_quaternions_are_refused() {
-        let huge = DMat3::from_diagonal(DVec3::splat(1e300));
-        assert!(orthonormalize(huge).is_err());
-        assert!(quat_from_matrix(huge).is_err());
-        let skew =
-            DMat3::from_cols_array(&[1e200, 1e200, 0.0, -1e200, 1e200, 0.0, 0.0, 0.0, 1e200]);
-        assert!(quat_from_matrix(skew).is_err());
-        assert!(normalize_quat(DQuat::from_xyzw(1e300, 1e300, 0.0, 0.0)).is_err());
-        assert!(normalize_quat(DQuat::from_xyzw(0.0, 0.0, 0.0, 0.0)).is_err());
-    }
-
-    #[test]
-    fn gaps_split_segments() {
-        let times = [0.0, 0.1, 0.2, 0.5, 0.6, 0.7];
-        let (segments, gaps, median) = split_at_gaps(&times);
-        assert_eq!(segments, vec![0..3, 3..6]);
-        assert_eq!(gaps.len(), 1);
-        assert!((gaps[0].after_time_s - 0.2).abs() < 1e-12);
-        assert!((gaps[0].duration_s - 0.3).abs() < 1e-12);
-        assert!((median.unwrap() - 0.1).abs() < 1e-12);
-        assert_eq!(split_at_gaps(&[1.0]).0, vec![0..1]);
-        assert!(split_at_gaps(&[]).0.is_empty());
-    }
 }
