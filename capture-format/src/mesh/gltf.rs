@@ -11,104 +11,19 @@
 //! accessors, external buffers, quantised positions and compression
 //! extensions are rejected with [`MeshError::GltfUnsupported`].
 
-use std::collections::BTreeMap;
-
 use glam::{DMat4, DQuat, DVec3};
-use serde::Deserialize;
 
+use super::base64::decode_base64;
+use super::gltf_schema::{Accessor, Buffer, Node, Primitive, Root};
 use super::{MeshError, RawMesh};
 
 const GLB_MAGIC: &[u8; 4] = b"glTF";
 const CHUNK_JSON: u32 = 0x4E4F_534A;
 const CHUNK_BIN: u32 = 0x004E_4942;
 const COMPONENT_F32: u32 = 5126;
-const MODE_TRIANGLES: u32 = 4;
+pub(super) const MODE_TRIANGLES: u32 = 4;
 const MODE_TRIANGLE_STRIP: u32 = 5;
 const MODE_TRIANGLE_FAN: u32 = 6;
-
-#[derive(Debug, Deserialize)]
-#[serde(rename_all = "camelCase")]
-struct Root {
-    scene: Option<usize>,
-    #[serde(default)]
-    scenes: Vec<Scene>,
-    #[serde(default)]
-    nodes: Vec<Node>,
-    #[serde(default)]
-    meshes: Vec<Mesh>,
-    #[serde(default)]
-    accessors: Vec<Accessor>,
-    #[serde(default)]
-    buffer_views: Vec<BufferView>,
-    #[serde(default)]
-    buffers: Vec<Buffer>,
-    #[serde(default)]
-    extensions_required: Vec<String>,
-}
-
-#[derive(Debug, Deserialize)]
-struct Scene {
-    #[serde(default)]
-    nodes: Vec<usize>,
-}
-
-#[derive(Debug, Deserialize)]
-struct Node {
-    #[serde(default)]
-    children: Vec<usize>,
-    mesh: Option<usize>,
-    matrix: Option<[f64; 16]>,
-    translation: Option<[f64; 3]>,
-    rotation: Option<[f64; 4]>,
-    scale: Option<[f64; 3]>,
-}
-
-#[derive(Debug, Deserialize)]
-struct Mesh {
-    primitives: Vec<Primitive>,
-}
-
-#[derive(Debug, Deserialize)]
-struct Primitive {
-    attributes: BTreeMap<String, usize>,
-    indices: Option<usize>,
-    #[serde(default = "default_mode")]
-    mode: u32,
-}
-
-fn default_mode() -> u32 {
-    MODE_TRIANGLES
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(rename_all = "camelCase")]
-struct Accessor {
-    buffer_view: Option<usize>,
-    #[serde(default)]
-    byte_offset: usize,
-    component_type: u32,
-    count: usize,
-    #[serde(rename = "type")]
-    kind: String,
-    sparse: Option<serde_json::Value>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(rename_all = "camelCase")]
-struct BufferView {
-    buffer: usize,
-    #[serde(default)]
-    byte_offset: usize,
-    byte_length: usize,
-    byte_stride: Option<usize>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(rename_all = "camelCase")]
-struct Buffer {
-    byte_length: usize,
-    uri: Option<String>,
-}
 
 /// Parses a `.glb` file.
 pub(super) fn parse_glb(
@@ -564,55 +479,5 @@ impl Reader<'_> {
             &view_bytes[accessor.byte_offset.min(view_bytes.len())..],
             stride,
         ))
-    }
-}
-
-/// Decodes standard base64 (padding optional). `None` on any invalid byte.
-fn decode_base64(text: &str) -> Option<Vec<u8>> {
-    fn value(c: u8) -> Option<u32> {
-        Some(u32::from(match c {
-            b'A'..=b'Z' => c - b'A',
-            b'a'..=b'z' => c - b'a' + 26,
-            b'0'..=b'9' => c - b'0' + 52,
-            b'+' => 62,
-            b'/' => 63,
-            _ => return None,
-        }))
-    }
-    let body = text.trim_end_matches('=');
-    if text.len() - body.len() > 2 {
-        return None;
-    }
-    let mut out = Vec::with_capacity(body.len() / 4 * 3 + 3);
-    for group in body.as_bytes().chunks(4) {
-        let mut acc = 0u32;
-        for (k, &c) in group.iter().enumerate() {
-            acc |= value(c)? << (18 - 6 * k);
-        }
-        let bytes = acc.to_be_bytes();
-        match group.len() {
-            4 => out.extend_from_slice(&bytes[1..4]),
-            3 => out.extend_from_slice(&bytes[1..3]),
-            2 => out.push(bytes[1]),
-            _ => return None,
-        }
-    }
-    Some(out)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::decode_base64;
-
-    #[test]
-    fn base64_round_trips_known_vectors() {
-        assert_eq!(decode_base64("").unwrap(), b"");
-        assert_eq!(decode_base64("Zg==").unwrap(), b"f");
-        assert_eq!(decode_base64("Zm8=").unwrap(), b"fo");
-        assert_eq!(decode_base64("Zm9v").unwrap(), b"foo");
-        assert_eq!(decode_base64("Zm9vYmFy").unwrap(), b"foobar");
-        assert_eq!(decode_base64("AAEC/w").unwrap(), [0, 1, 2, 255]);
-        assert!(decode_base64("Zm9v!").is_none());
-        assert!(decode_base64("Z").is_none());
     }
 }
