@@ -226,3 +226,21 @@ fn the_default_offset_is_identity_and_marked_default() {
     assert_eq!(offset.obj_from_cam, RigidPose::IDENTITY);
     assert_eq!(offset.source, OffsetSource::Default);
 }
+
+#[test]
+fn the_documented_example_offset_means_what_docs_capturing_md_says() {
+    // docs/capturing.md: phone in landscape on the -y face, screen towards
+    // the box, looking out along -y, 25 cm up and 16 cm from the origin.
+    let offset = parse(
+        json!({"format": "omomo-rig-offset", "version": 1, "camera_axes": "gl",
+        "mesh": "box.obj",
+        "matrix": [-1, 0, 0, 0.00,  0, 0, 1, -0.16,  0, 1, 0, 0.25,  0, 0, 0, 1]}),
+    )
+    .unwrap();
+    let pose = offset.obj_from_cam;
+    let looks_along = pose.rotation * -DVec3::Z;
+    let image_up = pose.rotation * DVec3::Y;
+    assert!((looks_along - -DVec3::Y).length() < 1e-12, "{looks_along}");
+    assert!((image_up - DVec3::Z).length() < 1e-12, "{image_up}");
+    assert_eq!(pose.translation, DVec3::new(0.0, -0.16, 0.25));
+}
