@@ -1,0 +1,257 @@
+// End-to-end test of the web app in a real browser: starts the real
+// `omomo serve --dev` binary, drives Debian's Chromium with playwright-core,
+// drops a real ARKit capture and a box mesh onto the page, checks the
+// capture report, starts a job with few sampler steps, waits for it over
+// the page's own event stream, and checks that the viewer draws the
+// animated person (pixels change between two timeline positions), that
+// every download link answers 200 with the right kind of file, and that
+// the page logged no console error. Screenshots go to tests/artifacts/.
+//
+// Environment:
+//   OMOMO_BIN          the omomo binary (default: <repo>/target/debug/omomo)
+//   CHROMIUM_BIN       the browser (default: /usr/bin/chromium)
+//   OMOMO_SHARED_DATA  when set, a missing sample capture fails the test
+//                      instead of skipping it
+//   E2E_STEPS          DDIM steps of the job (default 2)
+//   E2E_SAMPLES        samples of the job (default 2, so switching is tested)
+//   E2E_JOB_TIMEOUT_S  how long the job may take (default 900)
+
+import assert from 'node:assert/strict';
+import { spawn } from 'node:child_process';
+import { existsSync, mkdirSync, mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { dirname, join, resolve } from 'node:path';
+import { after, before, test } from 'node:test';
+import { fileURLToPath } from 'node:url';
+
+import { chromium } from 'playwright-core';
+
+const webDir = resolve(dirname(fileURLToPath(import.meta.url)), '..');
+const repoDir = resolve(webDir, '..');
+const artifacts = join(webDir, 'tests', 'artifacts');
+const omomoBin = process.env.OMOMO_BIN ?? join(repoDir, 'target', 'debug', 'omomo');
+const chromiumBin = process.env.CHROMIUM_BIN ?? '/usr/bin/chromium';
+const poseLogPath = resolve(repoDir, '..', 'shared', 'data', 'arkit-samples', 'arkit-data-logger', 'ARKit_camera_pose_LARR_letters.txt');
+const steps = Number(process.env.E2E_STEPS ?? 2);
+const samples = Number(process.env.E2E_SAMPLES ?? 2);
+const jobTimeoutMs = Number(process.env.E2E_JOB_TIMEOUT_S ?? 900) * 1000;
+
+const CHROMIUM_FLAGS = [
+  '--headless',
+  '--no-sandbox',
+  '--disable-gpu',
+  '--disable-quic',
+  '--no-first-run',
+  '--disable-background-networking',
+  '--disable-component-update',
+  '--disable-sync',
+  // WebGL on the CPU: SwiftShader through ANGLE.
+  '--use-angle=swiftshader',
+  '--enable-unsafe-swiftshader',
+];
+
+let skip = false;
+if (!existsSync(poseLogPath)) {
+  if (process.env.OMOMO_SHARED_DATA) throw new Error(`sample capture missing: ${poseLogPath}`);
+  skip = `sample capture not found at ${poseLogPath}`;
+}
+
+/** A 40 × 30 × 50 cm box, in metres, y up (an OBJ as a scanner app writes it). */
+function boxObj() {
+  const [x, y, z] = [0.2, 0.15, 0.25];
+  const v = [
+    [-x, -y, -z], [x, -y, -z], [x, y, -z], [-x, y, -z],
+    [-x, -y, z], [x, -y, z], [x, y, z], [-x, y, z],
+  ];
+  const faces = [
+    [1, 3, 2], [1, 4, 3], [5, 6, 7], [5, 7, 8], [1, 2, 6], [1, 6, 5],
+    [2, 3, 7], [2, 7, 6], [3, 4, 8], [3, 8, 7], [4, 1, 5], [4, 5, 8],
+  ];
+  return `# box\n${v.map((p) => `v ${p.join(' ')}`).join('\n')}\n${faces.map((f) => `f ${f.join(' ')}`).join('\n')}\n`;
+}
+
+/** Starts `omomo serve --dev` on a free port; resolves to `{base, child, log}`. */
+function startServer(dataDir) {
+  return new Promise((resolvePromise, reject) => {
+    const child = spawn(omomoBin, ['serve', '--dev', '--addr', '127.0.0.1:0', '--data-dir', dataDir], {
+      cwd: repoDir,
+      stdio: ['ignore', 'pipe', 'pipe'],
+    });
+    const log = [];
+    const timer = setTimeout(() => reject(new Error(`the server did not start in 60 s:\n${log.join('')}`)), 60_000);
+    child.stdout.on('data', (chunk) => {
+      log.push(chunk.toString());
+      const match = /omomo listening on (http:\/\/\S+)/.exec(log.join(''));
+      if (match) {
+        clearTimeout(timer);
+        resolvePromise({ base: match[1], child, log });
+      }
+    });
+    child.stderr.on('data', (chunk) => log.push(chunk.toString()));
+    child.on('error', (err) => {
+      clearTimeout(timer);
+      reject(err);
+    });
+    child.on('exit', (code) => {
+      clearTimeout(timer);
+      reject(new Error(`the server exited with ${code}:\n${log.join('')}`));
+    });
+  });
+}
+
+const state = { tmp: null, server: null, context: null, page: null, consoleErrors: [] };
+
+before(async () => {
+  if (skip) return;
+  assert.ok(existsSync(omomoBin), `no omomo binary at ${omomoBin}; build it (cargo build -p server --bin omomo) or set OMOMO_BIN`);
+  assert.ok(existsSync(chromiumBin), `no browser at ${chromiumBin}; apt-get install chromium, or set CHROMIUM_BIN`);
+  mkdirSync(artifacts, { recursive: true });
+  state.tmp = mkdtempSync(join(tmpdir(), 'omomo-e2e-'));
+  state.server = await startServer(join(state.tmp, 'data'));
+  state.context = await chromium.launchPersistentContext(join(state.tmp, 'profile'), {
+    executablePath: chromiumBin,
+    headless: true,
+    args: CHROMIUM_FLAGS,
+    viewport: { width: 1400, height: 900 },
+    acceptDownloads: true,
+  });
+  state.page = state.context.pages()[0] ?? await state.context.newPage();
+  state.page.on('console', (msg) => {
+    if (msg.type() === 'error') state.consoleErrors.push(`${msg.text()} (${msg.location().url})`);
+  });
+  state.page.on('pageerror', (err) => state.consoleErrors.push(`uncaught: ${err.message}`));
+});
+
+after(async () => {
+  await state.context?.close();
+  if (state.server) {
+    state.server.child.removeAllListeners('exit');
+    state.server.child.kill('SIGTERM');
+    writeFileSync(join(artifacts, 'server.log'), state.server.log.join(''));
+  }
+  if (state.tmp) rmSync(state.tmp, { recursive: true, force: true });
+});
+
+/** Pixels of the viewer canvas for the frame on the timeline now. */
+async function canvasPixels(page, frame) {
+  await page.waitForFunction((f) => document.querySelector('[data-testid=viewer-canvas]')?.dataset.frame === String(f), frame);
+  return page.evaluate(() => {
+    const canvas = document.querySelector('[data-testid=viewer-canvas]');
+    const copy = document.createElement('canvas');
+    copy.width = canvas.width;
+    copy.height = canvas.height;
+    const ctx = copy.getContext('2d');
+    ctx.drawImage(canvas, 0, 0);
+    const { data } = ctx.getImageData(0, 0, copy.width, copy.height);
+    // Pixels of the object's orange material, and a hash-free copy for diffing.
+    let orange = 0;
+    for (let i = 0; i < data.length; i += 4) {
+      if (data[i] > data[i + 1] + 40 && data[i] > data[i + 2] + 70) orange++;
+    }
+    return { width: copy.width, height: copy.height, orange, pixels: Array.from(data) };
+  });
+}
+
+async function setFrame(page, frame) {
+  await page.evaluate((f) => {
+    const timeline = document.querySelector('[data-testid=timeline]');
+    timeline.value = String(f);
+    timeline.dispatchEvent(new Event('input', { bubbles: true }));
+  }, frame);
+}
+
+test('upload a capture, watch the job, see the person move the object', { skip, timeout: jobTimeoutMs + 300_000 }, async () => {
+  const { page } = state;
+  const base = state.server.base;
+  await page.goto(base);
+  await page.waitForSelector('body[data-ready=true]');
+
+  // Drop the pose log and the mesh together onto the drop zone.
+  const poseLog = readFileSync(poseLogPath, 'latin1');
+  await page.evaluate(({ poseLog, obj }) => {
+    const transfer = new DataTransfer();
+    transfer.items.add(new File([poseLog], 'ARKit_camera_pose_LARR_letters.txt', { type: 'text/plain' }));
+    transfer.items.add(new File([obj], 'box.obj', { type: 'model/obj' }));
+    const zone = document.querySelector('[data-testid=dropzone]');
+    zone.dispatchEvent(new DragEvent('dragover', { dataTransfer: transfer, bubbles: true, cancelable: true }));
+    zone.dispatchEvent(new DragEvent('drop', { dataTransfer: transfer, bubbles: true, cancelable: true }));
+  }, { poseLog, obj: boxObj() });
+  assert.match(await page.textContent('.slot[data-slot=pose_log] .slot-file'), /ARKit_camera_pose_LARR_letters\.txt/);
+  assert.match(await page.textContent('.slot[data-slot=mesh] .slot-file'), /box\.obj/);
+
+  // The report comes before any job.
+  await page.click('[data-testid=upload]');
+  const report = page.locator('[data-testid=capture-report]');
+  await report.waitFor({ timeout: 60_000 });
+  const reportText = await report.textContent();
+  assert.match(reportText, /ARKit-Data-Logger/);
+  assert.match(reportText, /Duration/);
+  assert.match(reportText, /27\.\d s recorded at 60 Hz/);
+  assert.match(reportText, /box\.obj \(obj\), 8 vertices, 12 triangles/);
+  await page.screenshot({ path: join(artifacts, '1-capture-report.png'), fullPage: true });
+
+  // Few steps keep the CPU run short; two samples exercise switching.
+  await page.fill('#steps', String(steps));
+  await page.fill('#samples', String(samples));
+  await page.fill('#seed', '7');
+  await page.click('[data-testid=start-job]');
+  const row = page.locator('[data-testid=job-list] li.job').first();
+  await row.waitFor();
+  await page.screenshot({ path: join(artifacts, '2-job-started.png'), fullPage: true });
+  await page.waitForFunction(
+    () => ['succeeded', 'failed', 'canceled'].includes(document.querySelector('[data-testid=job-list] li.job')?.dataset.state),
+    null,
+    { timeout: jobTimeoutMs, polling: 500 },
+  );
+  const finalState = await row.getAttribute('data-state');
+  if (finalState !== 'succeeded') {
+    await page.screenshot({ path: join(artifacts, '3-job-failed.png'), fullPage: true });
+    assert.fail(`the job ended ${finalState}: ${await row.textContent()}`);
+  }
+
+  // The job started here opens in the viewer by itself.
+  await page.waitForFunction(() => Number(document.querySelector('[data-testid=timeline]').max) > 0, null, { timeout: 60_000 });
+  const frames = Number(await page.getAttribute('[data-testid=timeline]', 'max')) + 1;
+  assert.ok(frames > 30, `the motion has ${frames} frames`);
+  if ((await page.getAttribute('[data-testid=play]', 'aria-pressed')) === 'true') await page.click('[data-testid=play]');
+
+  await setFrame(page, 0);
+  const first = await canvasPixels(page, 0);
+  await page.locator('#viewer-panel').screenshot({ path: join(artifacts, '4-viewer-frame-0.png') });
+  const later = Math.floor((frames - 1) / 2);
+  await setFrame(page, later);
+  const second = await canvasPixels(page, later);
+  await page.locator('#viewer-panel').screenshot({ path: join(artifacts, `5-viewer-frame-${later}.png`) });
+  assert.match(await page.textContent('[data-testid=frame-label]'), new RegExp(`frame ${later} / ${frames - 1}`));
+  assert.ok(first.orange > 50 && second.orange > 50, `the object is drawn (${first.orange}, ${second.orange} orange pixels)`);
+  let changed = 0;
+  for (let i = 0; i < first.pixels.length; i += 4) {
+    const d = Math.abs(first.pixels[i] - second.pixels[i]) + Math.abs(first.pixels[i + 1] - second.pixels[i + 1]) + Math.abs(first.pixels[i + 2] - second.pixels[i + 2]);
+    if (d > 24) changed++;
+  }
+  const total = first.width * first.height;
+  assert.ok(changed > total * 0.002, `the figure moved: ${changed} of ${total} pixels changed between frames 0 and ${later}`);
+
+  // Every format of every sample downloads.
+  const sampleCount = await page.locator('[data-testid=sample] option').count();
+  assert.equal(sampleCount, samples);
+  for (let sample = 0; sample < sampleCount; sample++) {
+    if (sample > 0) {
+      await page.selectOption('[data-testid=sample]', String(sample));
+      await page.waitForFunction((s) => document.querySelector('#downloads a')?.href.endsWith(`sample=${s}`), sample);
+      await page.waitForFunction(() => document.querySelector('#viewer-message').hidden, null, { timeout: 60_000 });
+    }
+    const links = await page.$$eval('[data-testid=downloads] a', (as) => as.map((a) => ({ href: a.getAttribute('href'), format: a.dataset.format })));
+    assert.deepEqual(links.map((l) => l.format).sort(), ['bvh', 'glb', 'json', 'npz']);
+    for (const { href, format } of links) {
+      const response = await page.request.get(base + href);
+      assert.equal(response.status(), 200, `${href}`);
+      const body = await response.body();
+      const magic = { glb: 'glTF', json: '{', bvh: 'HIERARCHY', npz: 'PK' }[format];
+      assert.equal(body.subarray(0, magic.length).toString('latin1'), magic, `${href} starts like a ${format} file`);
+      if (format === 'json') assert.equal(JSON.parse(body.toString()).sample_index, sample);
+    }
+  }
+  await page.screenshot({ path: join(artifacts, '6-finished.png'), fullPage: true });
+  assert.deepEqual(state.consoleErrors, [], 'the page logged no console error');
+});
