@@ -18,3 +18,4 @@ pub mod contact;
 pub mod normalize;
 pub mod rng;
 pub mod windows;
+pub mod data;
