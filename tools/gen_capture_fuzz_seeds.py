@@ -33,6 +33,9 @@ def obj_seeds():
           "# quads, slashes, two groups\n" + verts + "vt 0 0\nvn 0 0 1\ng a\n"
           + "".join(f"f {a+1}/1/1 {b+1}/1/1 {c+1}/1/1 {d+1}/1/1\n" for a, b, c, d in QUADS[:3])
           + "g b\n" + "".join(f"f {a-8} {b-8} {c-8} {d-8}\n" for a, b, c, d in QUADS[3:]))
+    write("mesh_obj", "ok_absurd_attribute_indices.obj",
+          "v 0 0 0 1 0 0\nv 2 0 0 2\nv 0 1 0\nvt 0.5\nvn 0 0 1\n"
+          "f 1/9223372036854775807 2//-9223372036854775807 3/1/1\n")
     write("mesh_obj", "bad_index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n")
     write("mesh_obj", "bad_nan.obj", "v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     write("mesh_obj", "bad_points.obj", verts)

@@ -323,3 +323,19 @@ fn ply_polygons_are_fan_triangulated() {
     let (mesh, _) = load_mesh("pentagon.ply", text.as_bytes(), &opts).unwrap();
     assert_eq!(mesh.faces, vec![[0, 1, 2], [0, 2, 3], [0, 3, 4]]);
 }
+
+#[test]
+fn obj_attribute_indices_are_ignored_even_when_absurd() {
+    // Texture and normal indices tobj would overflow on (it panicked on these
+    // before the geometry-only pass), colours after positions, and a weight.
+    let text = "v 0 0 0 1 0 0\nv 2 0 0 2\nv 0 1 0\nvt 0.5\nvn 0 0 1\n\
+                f 1/9223372036854775807 2//-9223372036854775807 3/1/1\n";
+    let opts = MeshOptions {
+        up_axis: UpAxis::Z,
+        ..MeshOptions::default()
+    };
+    let (mesh, _) = load_mesh("attrs.obj", text.as_bytes(), &opts).unwrap();
+    assert_eq!(mesh.faces.len(), 1);
+    // `v 2 0 0 2` is (1, 0, 0) after dividing by w.
+    assert!(mesh.vertices.contains(&Vec3::new(1.0, 0.0, 0.0)));
+}

@@ -3,8 +3,15 @@
 //! Materials are not loaded (a mesh upload is one file, and only geometry
 //! matters for the object track).
 //!
-//! `tobj` reports errors without a position, so on the two errors a user can
-//! fix (an out-of-range face index) we rescan the text to point at the line.
+//! The text is first reduced to what geometry needs — positions (`v x y z`,
+//! or `v x y z w`), faces with position indices only, and object/group
+//! names — with one output line per input line so line numbers still match.
+//! That keeps texture-coordinate and normal indices, which `tobj` multiplies
+//! without overflow checks, away from it (a huge `vt` index panicked it),
+//! and spares it building maps for attributes we drop anyway.
+//!
+//! `tobj` reports errors without a position, so for an out-of-range face
+//! index (the error a user can fix) we rescan the text to name the line.
 
 use glam::Vec3;
 
@@ -12,9 +19,15 @@ use super::{MeshError, RawMesh};
 
 /// Parses OBJ bytes into a raw mesh in the file's axes and units.
 pub(super) fn parse(name: &str, bytes: &[u8], max_vertices: usize) -> Result<RawMesh, MeshError> {
-    // tobj loads everything before we can look at it: count `v` lines first
-    // so an oversized file is refused before it is materialised.
-    let declared = count_vertex_lines(bytes);
+    let obj_error = |reason: String| MeshError::Obj {
+        name: name.to_string(),
+        reason,
+    };
+    let text =
+        std::str::from_utf8(bytes).map_err(|e| obj_error(format!("not valid UTF-8 text ({e})")))?;
+    // tobj loads everything before we can look at it: the vertex count from
+    // the geometry pass refuses an oversized file before it is materialised.
+    let (geometry, declared) = geometry_only(text);
     if declared > max_vertices {
         return Err(MeshError::TooManyVertices {
             name: name.to_string(),
@@ -28,32 +41,17 @@ pub(super) fn parse(name: &str, bytes: &[u8], max_vertices: usize) -> Result<Raw
         ignore_points: true,
         ignore_lines: true,
     };
-    let mut reader = bytes;
+    let mut reader = geometry.as_bytes();
     let loaded = tobj::load_obj_buf(&mut reader, &options, |_| {
         Err(tobj::LoadError::OpenFileFailed)
     });
     let (models, _materials) = match loaded {
         Ok(loaded) => loaded,
         Err(tobj::LoadError::FaceVertexOutOfBounds) => {
-            return Err(
-                locate_bad_face(name, bytes).unwrap_or_else(|| MeshError::Obj {
-                    name: name.to_string(),
-                    reason: "face vertex index out of bounds".to_string(),
-                }),
-            );
+            return Err(locate_bad_face(name, text)
+                .unwrap_or_else(|| obj_error("face vertex index out of bounds".to_string())));
         }
-        Err(tobj::LoadError::ReadError) => {
-            return Err(MeshError::Obj {
-                name: name.to_string(),
-                reason: "the file is not valid UTF-8 text".to_string(),
-            });
-        }
-        Err(e) => {
-            return Err(MeshError::Obj {
-                name: name.to_string(),
-                reason: e.to_string(),
-            });
-        }
+        Err(e) => return Err(obj_error(e.to_string())),
     };
 
     let mut raw = RawMesh::default();
@@ -95,21 +93,47 @@ pub(super) fn parse(name: &str, bytes: &[u8], max_vertices: usize) -> Result<Raw
     Ok(raw)
 }
 
-/// Number of `v` (position) lines.
-fn count_vertex_lines(bytes: &[u8]) -> usize {
-    bytes
-        .split(|&b| b == b'\n')
-        .filter(|line| {
-            let line = line.trim_ascii_start();
-            line.len() > 1 && line[0] == b'v' && line[1].is_ascii_whitespace()
-        })
-        .count()
+/// The geometry lines of an OBJ text (see the module docs) and the number
+/// of `v` lines. Dropped lines become empty lines.
+fn geometry_only(text: &str) -> (String, usize) {
+    let mut out = String::with_capacity(text.len());
+    let mut vertices = 0;
+    for line in text.lines() {
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => {
+                vertices += 1;
+                let coords: Vec<&str> = words.collect();
+                // `v x y z w` keeps its weight; `v x y z r g b` drops colours.
+                let keep = if coords.len() == 4 {
+                    4
+                } else {
+                    coords.len().min(3)
+                };
+                out.push('v');
+                for c in &coords[..keep] {
+                    out.push(' ');
+                    out.push_str(c);
+                }
+            }
+            Some(keyword @ ("f" | "o" | "g")) => {
+                out.push_str(keyword);
+                for word in words {
+                    out.push(' ');
+                    // `v/vt/vn` → `v`: only the position index matters.
+                    out.push_str(word.split('/').next().unwrap_or(word));
+                }
+            }
+            _ => {}
+        }
+        out.push('\n');
+    }
+    (out, vertices)
 }
 
 /// Finds the first face whose position index is out of range, for an error
 /// that names the line.
-fn locate_bad_face(name: &str, bytes: &[u8]) -> Option<MeshError> {
-    let text = std::str::from_utf8(bytes).ok()?;
+fn locate_bad_face(name: &str, text: &str) -> Option<MeshError> {
     let mut vertices: i64 = 0;
     for (line_index, line) in text.lines().enumerate() {
         let mut words = line.split_whitespace();
