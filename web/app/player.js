@@ -56,8 +56,11 @@ export class Player {
     el.sample.addEventListener('change', () => this.showSample(Number(el.sample.value)));
     el.reset.addEventListener('click', () => this.viewer?.resetCamera());
     el.openFile?.addEventListener('change', () => {
-      const file = el.openFile.files?.[0];
-      if (file) this.openFile(file);
+      const files = [...(el.openFile.files ?? [])];
+      const glb = files.find((f) => f.name.toLowerCase().endsWith('.glb'));
+      const json = files.find((f) => f.name.toLowerCase().endsWith('.json'));
+      if (glb) this.openFiles(glb, json);
+      else if (files.length > 0) this.message('Choose a .glb file (and, for contact markers, its motion .json).', { error: true });
       el.openFile.value = '';
     });
     el.stage.addEventListener('keydown', (e) => this.key(e));
@@ -116,6 +119,7 @@ export class Player {
     this.el.title.textContent = job.id;
     replaceChildren(this.el.sample, samples.map((s) => h('option', { value: s }, `${s + 1} of ${samples.length}`)));
     this.el.sample.disabled = samples.length < 2;
+    this.el.sample.parentElement.hidden = false;
     await this.showSample(samples[0] ?? 0);
   }
 
@@ -153,22 +157,29 @@ export class Player {
     }
   }
 
-  /** Opens a GLB from the user's disk (e.g. one downloaded earlier). */
-  async openFile(file) {
+  /**
+   * Opens a GLB from the user's disk (e.g. one downloaded earlier), with
+   * the hand contacts of its motion JSON when one is given.
+   */
+  async openFiles(glb, json) {
     if (!this.viewer) return;
     const seq = ++this.loadSeq;
     this.job = null;
-    this.el.title.textContent = file.name;
+    this.el.title.textContent = json ? `${glb.name} + ${json.name}` : glb.name;
     replaceChildren(this.el.sample);
     this.el.sample.disabled = true;
-    this.el.contacts.disabled = true;
+    this.el.sample.parentElement.hidden = true;
+    this.el.contacts.disabled = !json;
     replaceChildren(this.el.downloads);
     try {
-      const bytes = await file.arrayBuffer();
+      const [bytes, motion] = await Promise.all([
+        glb.arrayBuffer(),
+        json ? json.text().then((text) => JSON.parse(text)) : null,
+      ]);
       if (seq !== this.loadSeq) return;
-      await this.display(bytes, null);
+      await this.display(bytes, contactsOf(motion));
     } catch (err) {
-      this.message(`Could not open ${file.name}: ${err.message}`, { error: true });
+      this.message(`Could not open ${glb.name}: ${err.message}`, { error: true });
     }
   }
 

@@ -16,6 +16,37 @@ import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 const PALMS = { left: 'left_palm', right: 'right_palm' };
 const MARKER_RADIUS_M = 0.045;
 
+/**
+ * A floor grid of `size` metres with lines every `step` metres (darker on
+ * whole metres), at y = 0. Each line is cut into cell-long segments: a
+ * single long line that passes behind the camera is dropped whole by some
+ * software renderers (SwiftShader), a short segment only loses itself.
+ */
+function floorGrid(size, step) {
+  const half = size / 2;
+  const cells = Math.round(size / step);
+  const positions = [];
+  const colors = [];
+  const minor = new THREE.Color(0xc4c9d1);
+  const major = new THREE.Color(0x9aa1ab);
+  for (let i = 0; i <= cells; i++) {
+    const a = -half + i * step;
+    const color = Math.abs(a - Math.round(a)) < 1e-6 ? major : minor;
+    for (let j = 0; j < cells; j++) {
+      const b0 = -half + j * step;
+      const b1 = b0 + step;
+      positions.push(a, 0, b0, a, 0, b1, b0, 0, a, b1, 0, a);
+      for (let k = 0; k < 4; k++) colors.push(color.r, color.g, color.b);
+    }
+  }
+  const geometry = new THREE.BufferGeometry();
+  geometry.setAttribute('position', new THREE.Float32BufferAttribute(positions, 3));
+  geometry.setAttribute('color', new THREE.Float32BufferAttribute(colors, 3));
+  const grid = new THREE.LineSegments(geometry, new THREE.LineBasicMaterial({ vertexColors: true }));
+  grid.name = 'floor_grid';
+  return grid;
+}
+
 export class Viewer {
   /**
    * Draws into a new canvas inside `container`. `onTime(frame)` is called
@@ -33,12 +64,13 @@ export class Viewer {
 
     this.scene = new THREE.Scene();
     this.scene.background = new THREE.Color(0xeef0f3);
+    this.scene.fog = new THREE.Fog(0xeef0f3, 12, 30);
     this.scene.add(new THREE.HemisphereLight(0xffffff, 0x8a8f99, 2.2));
     const sun = new THREE.DirectionalLight(0xffffff, 2.0);
     sun.position.set(3, 6, 4);
     this.scene.add(sun);
-    const grid = new THREE.GridHelper(20, 40, 0x7d8590, 0xc4c9d1);
-    this.scene.add(grid);
+    this.grid = floorGrid(24, 0.5);
+    this.scene.add(this.grid);
 
     this.camera = new THREE.PerspectiveCamera(45, 1, 0.05, 200);
     this.camera.position.set(3, 2, 4);
@@ -145,8 +177,12 @@ export class Viewer {
     center.y = Math.max(center.y, 0.9);
     this.controls.target.copy(center);
     const direction = new THREE.Vector3(0.55, 0.35, 1).normalize();
-    const distance = reach / (2 * Math.tan(THREE.MathUtils.degToRad(this.camera.fov / 2))) + reach * 0.6;
+    const distance = (1.1 * reach) / (2 * Math.tan(THREE.MathUtils.degToRad(this.camera.fov / 2))) + 0.5;
     this.camera.position.copy(center).addScaledVector(direction, distance);
+    // The floor grid (0.5 m squares) follows the motion, on whole metres.
+    this.grid.position.set(Math.round(center.x), 0, Math.round(center.z));
+    this.scene.fog.near = distance * 2;
+    this.scene.fog.far = distance * 2 + 25;
     this.camera.near = Math.max(distance / 200, 0.01);
     this.camera.far = distance * 50;
     this.camera.updateProjectionMatrix();
