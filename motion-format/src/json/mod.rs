@@ -241,6 +241,37 @@ pub fn read_json(bytes: &[u8]) -> Result<HumanMotion, MotionError> {
     check_header(&doc.format, doc.version)?;
     let frames = doc.frame_count;
     let ch = &doc.channels;
+    // Channels first, so a wrong frame count is reported on them.
+    let skeleton = read_skeleton(&doc.skeleton)?;
+    let joint_positions = group(flat(
+        &ch.joint_positions,
+        3,
+        "channels.joint_positions",
+        frames * JOINT_COUNT,
+        Vec3::from_slice,
+    )?);
+    let global_rotations = group(flat(
+        &ch.global_rotations,
+        4,
+        "channels.global_rotations",
+        frames * ROTATED_JOINT_COUNT,
+        Quat::from_slice,
+    )?);
+    let local_rotations = group(flat(
+        &ch.local_rotations,
+        4,
+        "channels.local_rotations",
+        frames * ROTATED_JOINT_COUNT,
+        Quat::from_slice,
+    )?);
+    let root_translation = flat(
+        &ch.root_translation,
+        3,
+        "channels.root_translation",
+        frames,
+        Vec3::from_slice,
+    )?;
+    let contacts = read_contacts(&ch.contact_left, &ch.contact_right, frames)?;
     let object = match &doc.object {
         None => None,
         Some(o) => {
@@ -268,36 +299,12 @@ pub fn read_json(bytes: &[u8]) -> Result<HumanMotion, MotionError> {
     };
     let motion = HumanMotion {
         fps: doc.fps,
-        skeleton: read_skeleton(&doc.skeleton)?,
-        joint_positions: group(flat(
-            &ch.joint_positions,
-            3,
-            "channels.joint_positions",
-            frames * JOINT_COUNT,
-            Vec3::from_slice,
-        )?),
-        global_rotations: group(flat(
-            &ch.global_rotations,
-            4,
-            "channels.global_rotations",
-            frames * ROTATED_JOINT_COUNT,
-            Quat::from_slice,
-        )?),
-        local_rotations: group(flat(
-            &ch.local_rotations,
-            4,
-            "channels.local_rotations",
-            frames * ROTATED_JOINT_COUNT,
-            Quat::from_slice,
-        )?),
-        root_translation: flat(
-            &ch.root_translation,
-            3,
-            "channels.root_translation",
-            frames,
-            Vec3::from_slice,
-        )?,
-        contacts: read_contacts(&ch.contact_left, &ch.contact_right, frames)?,
+        skeleton,
+        joint_positions,
+        global_rotations,
+        local_rotations,
+        root_translation,
+        contacts,
         object,
         metadata: MotionMetadata {
             model_id: doc.model_id,
