@@ -1,11 +1,17 @@
-// End-to-end test of the web app in a real browser: starts the real
-// `omomo serve --dev` binary, drives Debian's Chromium with playwright-core,
-// drops a real ARKit capture and a box mesh onto the page, checks the
-// capture report, starts a job with few sampler steps, waits for it over
-// the page's own event stream, and checks that the viewer draws the
-// animated person (pixels change between two timeline positions), that
-// every download link answers 200 with the right kind of file, and that
-// the page logged no console error. Screenshots go to tests/artifacts/.
+// End-to-end tests of the web app in a real browser: the real `omomo serve`
+// binary, Debian's Chromium driven by playwright-core.
+//
+// 1. --dev: drop a real ARKit capture and a box mesh onto the page, check
+//    the capture report, start a job with few sampler steps, wait for it
+//    over the page's own event stream, check that the viewer draws the
+//    animated person (pixels change between two timeline positions), that
+//    every download link of every sample answers 200 with the right kind of
+//    file, and that the page logged no console error.
+// 2. With tokens and no workers: the page asks for the token, refuses a
+//    wrong one, keeps the right one across a reload, uploads with it, shows
+//    the queued job's place in the queue from the event stream, cancels it.
+//
+// Screenshots and server logs go to tests/artifacts/.
 //
 // Environment:
 //   OMOMO_BIN          the omomo binary (default: <repo>/target/debug/omomo)
@@ -70,10 +76,10 @@ function boxObj() {
   return `# box\n${v.map((p) => `v ${p.join(' ')}`).join('\n')}\n${faces.map((f) => `f ${f.join(' ')}`).join('\n')}\n`;
 }
 
-/** Starts `omomo serve --dev` on a free port; resolves to `{base, child, log}`. */
-function startServer(dataDir) {
+/** Starts `omomo serve ARGS` on a free port; resolves to `{base, child, log}`. */
+function startServer(dataDir, args) {
   return new Promise((resolvePromise, reject) => {
-    const child = spawn(omomoBin, ['serve', '--dev', '--addr', '127.0.0.1:0', '--data-dir', dataDir], {
+    const child = spawn(omomoBin, ['serve', '--addr', '127.0.0.1:0', '--data-dir', dataDir, ...args], {
       cwd: repoDir,
       stdio: ['ignore', 'pipe', 'pipe'],
     });
@@ -99,38 +105,92 @@ function startServer(dataDir) {
   });
 }
 
-const state = { tmp: null, server: null, context: null, page: null, consoleErrors: [] };
+/** Runs `omomo ARGS` to completion; resolves to its stdout. */
+function runOmomo(args) {
+  return new Promise((resolvePromise, reject) => {
+    const child = spawn(omomoBin, args, { cwd: repoDir, stdio: ['ignore', 'pipe', 'pipe'] });
+    let out = '';
+    let err = '';
+    child.stdout.on('data', (c) => { out += c; });
+    child.stderr.on('data', (c) => { err += c; });
+    child.on('error', reject);
+    child.on('exit', (code) => (code === 0 ? resolvePromise(out) : reject(new Error(`omomo ${args.join(' ')} exited ${code}: ${err}`))));
+  });
+}
 
-before(async () => {
+const state = { tmp: null, servers: [], contexts: [] };
+
+/** A fresh browser (own profile, so no saved token) and its first page, recording console errors. */
+async function openBrowser(name) {
+  const context = await chromium.launchPersistentContext(join(state.tmp, `profile-${name}`), {
+    executablePath: chromiumBin,
+    headless: true,
+    args: CHROMIUM_FLAGS,
+    viewport: { width: 1400, height: 900 },
+  });
+  state.contexts.push(context);
+  const page = context.pages()[0] ?? await context.newPage();
+  const consoleErrors = [];
+  page.on('console', (msg) => {
+    if (msg.type() === 'error') consoleErrors.push(`${msg.text()} (${msg.location().url})`);
+  });
+  page.on('pageerror', (err) => consoleErrors.push(`uncaught: ${err.message}`));
+  return { page, consoleErrors };
+}
+
+/** `omomo serve ARGS` on the data directory `data-NAME`, stopped after the tests. */
+async function server(name, args) {
+  const handle = await startServer(join(state.tmp, `data-${name}`), args);
+  handle.name = name;
+  state.servers.push(handle);
+  return handle;
+}
+
+before(() => {
   if (skip) return;
   assert.ok(existsSync(omomoBin), `no omomo binary at ${omomoBin}; build it (cargo build -p server --bin omomo) or set OMOMO_BIN`);
   assert.ok(existsSync(chromiumBin), `no browser at ${chromiumBin}; apt-get install chromium, or set CHROMIUM_BIN`);
   mkdirSync(artifacts, { recursive: true });
   state.tmp = mkdtempSync(join(tmpdir(), 'omomo-e2e-'));
-  state.server = await startServer(join(state.tmp, 'data'));
-  state.context = await chromium.launchPersistentContext(join(state.tmp, 'profile'), {
-    executablePath: chromiumBin,
-    headless: true,
-    args: CHROMIUM_FLAGS,
-    viewport: { width: 1400, height: 900 },
-    acceptDownloads: true,
-  });
-  state.page = state.context.pages()[0] ?? await state.context.newPage();
-  state.page.on('console', (msg) => {
-    if (msg.type() === 'error') state.consoleErrors.push(`${msg.text()} (${msg.location().url})`);
-  });
-  state.page.on('pageerror', (err) => state.consoleErrors.push(`uncaught: ${err.message}`));
 });
 
 after(async () => {
-  await state.context?.close();
-  if (state.server) {
-    state.server.child.removeAllListeners('exit');
-    state.server.child.kill('SIGTERM');
-    writeFileSync(join(artifacts, 'server.log'), state.server.log.join(''));
+  for (const context of state.contexts) await context.close();
+  for (const handle of state.servers) {
+    handle.child.removeAllListeners('exit');
+    handle.child.kill('SIGTERM');
+    writeFileSync(join(artifacts, `server-${handle.name}.log`), handle.log.join(''));
   }
   if (state.tmp) rmSync(state.tmp, { recursive: true, force: true });
 });
+
+/** Drops the sample pose log and a box mesh onto the page's drop zone. */
+async function dropCapture(page) {
+  const poseLog = readFileSync(poseLogPath, 'latin1');
+  await page.evaluate(({ poseLog, obj }) => {
+    const transfer = new DataTransfer();
+    transfer.items.add(new File([poseLog], 'ARKit_camera_pose_LARR_letters.txt', { type: 'text/plain' }));
+    transfer.items.add(new File([obj], 'box.obj', { type: 'model/obj' }));
+    const zone = document.querySelector('[data-testid=dropzone]');
+    zone.dispatchEvent(new DragEvent('dragover', { dataTransfer: transfer, bubbles: true, cancelable: true }));
+    zone.dispatchEvent(new DragEvent('drop', { dataTransfer: transfer, bubbles: true, cancelable: true }));
+  }, { poseLog, obj: boxObj() });
+  assert.match(await page.textContent('.slot[data-slot=pose_log] .slot-file'), /ARKit_camera_pose_LARR_letters\.txt/);
+  assert.match(await page.textContent('.slot[data-slot=mesh] .slot-file'), /box\.obj/);
+}
+
+/** Uploads the dropped files and checks the report; returns its text. */
+async function uploadAndCheck(page) {
+  await page.click('[data-testid=upload]');
+  const report = page.locator('[data-testid=capture-report]');
+  await report.waitFor({ timeout: 60_000 });
+  const reportText = await report.textContent();
+  assert.match(reportText, /ARKit-Data-Logger/);
+  assert.match(reportText, /27\.\d s recorded at 60 Hz/);
+  assert.match(reportText, /1653 read/);
+  assert.match(reportText, /box\.obj \(obj\), 8 vertices, 12 triangles/);
+  return reportText;
+}
 
 /** Pixels of the viewer canvas for the frame on the timeline now. */
 async function canvasPixels(page, frame) {
@@ -161,33 +221,14 @@ async function setFrame(page, frame) {
 }
 
 test('upload a capture, watch the job, see the person move the object', { skip, timeout: jobTimeoutMs + 300_000 }, async () => {
-  const { page } = state;
-  const base = state.server.base;
+  const { base } = await server('dev', ['--dev']);
+  const { page, consoleErrors } = await openBrowser('dev');
   await page.goto(base);
   await page.waitForSelector('body[data-ready=true]');
 
-  // Drop the pose log and the mesh together onto the drop zone.
-  const poseLog = readFileSync(poseLogPath, 'latin1');
-  await page.evaluate(({ poseLog, obj }) => {
-    const transfer = new DataTransfer();
-    transfer.items.add(new File([poseLog], 'ARKit_camera_pose_LARR_letters.txt', { type: 'text/plain' }));
-    transfer.items.add(new File([obj], 'box.obj', { type: 'model/obj' }));
-    const zone = document.querySelector('[data-testid=dropzone]');
-    zone.dispatchEvent(new DragEvent('dragover', { dataTransfer: transfer, bubbles: true, cancelable: true }));
-    zone.dispatchEvent(new DragEvent('drop', { dataTransfer: transfer, bubbles: true, cancelable: true }));
-  }, { poseLog, obj: boxObj() });
-  assert.match(await page.textContent('.slot[data-slot=pose_log] .slot-file'), /ARKit_camera_pose_LARR_letters\.txt/);
-  assert.match(await page.textContent('.slot[data-slot=mesh] .slot-file'), /box\.obj/);
-
-  // The report comes before any job.
-  await page.click('[data-testid=upload]');
-  const report = page.locator('[data-testid=capture-report]');
-  await report.waitFor({ timeout: 60_000 });
-  const reportText = await report.textContent();
-  assert.match(reportText, /ARKit-Data-Logger/);
-  assert.match(reportText, /Duration/);
-  assert.match(reportText, /27\.\d s recorded at 60 Hz/);
-  assert.match(reportText, /box\.obj \(obj\), 8 vertices, 12 triangles/);
+  // Drop the pose log and the mesh together; the report comes before any job.
+  await dropCapture(page);
+  await uploadAndCheck(page);
   await page.screenshot({ path: join(artifacts, '1-capture-report.png'), fullPage: true });
 
   // Few steps keep the CPU run short; two samples exercise switching.
@@ -253,5 +294,54 @@ test('upload a capture, watch the job, see the person move the object', { skip, 
     }
   }
   await page.screenshot({ path: join(artifacts, '6-finished.png'), fullPage: true });
-  assert.deepEqual(state.consoleErrors, [], 'the page logged no console error');
+  assert.deepEqual(consoleErrors, [], 'the page logged no console error');
+});
+
+test('with auth: the token is asked for once and kept; a queued job shows its place and cancels', { skip, timeout: 180_000 }, async () => {
+  // No --dev: every API call needs a token. No workers: jobs stay queued.
+  const dataDir = join(state.tmp, 'data-auth');
+  const token = (await runOmomo(['token', 'create', '--name', 'e2e', '--data-dir', dataDir])).trim();
+  assert.ok(token.length > 16, 'omomo token create printed a token');
+  const { base } = await server('auth', ['--workers', '0']);
+  const { page, consoleErrors } = await openBrowser('auth');
+  await page.goto(base);
+  await page.waitForSelector('body[data-ready=true]');
+  await page.waitForSelector('#auth:not([hidden])');
+  assert.match(await page.textContent('#auth-note'), /needs an API token/);
+
+  // A wrong token is refused in words; the right one is kept.
+  await page.fill('#token', 'omomo_not_a_token');
+  await page.click('#auth-form button[type=submit]');
+  await page.waitForSelector('#auth:not([hidden])');
+  assert.match(await page.textContent('#auth-note'), /did not accept the saved token/);
+  await page.fill('#token', token);
+  await page.click('#auth-form button[type=submit]');
+  await page.waitForSelector('#jobs-message:not([hidden])');
+  assert.match(await page.textContent('#jobs-message'), /No jobs yet/);
+  assert.equal(await page.evaluate(() => localStorage.getItem('omomo.token')), token);
+  // Until here the refused requests were logged; from here on nothing may be.
+  const refused = consoleErrors.splice(0);
+  assert.ok(refused.every((e) => /401/.test(e)), `only the refused requests were logged: ${refused.join('; ')}`);
+
+  // Once entered, the token survives a reload: no question, no 401.
+  await page.reload();
+  await page.waitForSelector('body[data-ready=true]');
+  assert.equal(await page.isHidden('#auth'), true);
+  assert.match(await page.textContent('#auth-toggle'), /saved/);
+
+  // Upload (XHR), job creation and the event stream all carry the token.
+  await dropCapture(page);
+  await uploadAndCheck(page);
+  await page.click('[data-testid=start-job]');
+  const row = page.locator('[data-testid=job-list] li.job').first();
+  await row.waitFor();
+  await page.waitForFunction(() => /in the queue/i.test(document.querySelector('[data-testid=job-list] li.job .progress-text')?.textContent ?? ''));
+  assert.equal(await row.getAttribute('data-state'), 'queued');
+  assert.match(await row.locator('.progress-text').textContent(), /Next in the queue/);
+  await page.screenshot({ path: join(artifacts, '7-auth-queued.png'), fullPage: true });
+  await row.locator('button', { hasText: 'Cancel' }).click();
+  await page.waitForFunction(() => document.querySelector('[data-testid=job-list] li.job')?.dataset.state === 'canceled');
+  assert.equal(await row.locator('.badge').textContent(), 'Canceled');
+  await page.screenshot({ path: join(artifacts, '8-auth-canceled.png'), fullPage: true });
+  assert.deepEqual(consoleErrors, [], 'the page logged no console error after the token was entered');
 });
