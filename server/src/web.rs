@@ -154,15 +154,22 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let app = dir.path().join("app");
         std::fs::create_dir_all(&app).unwrap();
-        std::fs::write(app.join("index.html"), "<!doctype html><title>omomo</title>").unwrap();
+        std::fs::write(
+            app.join("index.html"),
+            "<!doctype html><title>omomo</title>",
+        )
+        .unwrap();
         std::fs::write(app.join("main.js"), "export const answer = 42;").unwrap();
         std::fs::write(dir.path().join("package.json"), "{}").unwrap();
         if with_three {
             let three = dir.path().join("node_modules/three");
             std::fs::create_dir_all(three.join("build")).unwrap();
             std::fs::create_dir_all(three.join("examples/jsm/loaders")).unwrap();
-            std::fs::write(three.join("build/three.module.js"), "export const REVISION = '1';")
-                .unwrap();
+            std::fs::write(
+                three.join("build/three.module.js"),
+                "export const REVISION = '1';",
+            )
+            .unwrap();
             std::fs::write(
                 three.join("examples/jsm/loaders/GLTFLoader.js"),
                 "export class GLTFLoader {}",
@@ -193,15 +200,19 @@ mod tests {
         let module = reqwest::get(format!("{base}/app/main.js")).await.unwrap();
         assert_eq!(module.status(), 200);
         assert_eq!(module.headers()["content-type"], "text/javascript");
-        assert!(module.headers().contains_key("etag") || module.headers().contains_key("last-modified"));
+        assert!(
+            module.headers().contains_key("etag") || module.headers().contains_key("last-modified")
+        );
         let three = reqwest::get(format!("{base}/vendor/three/build/three.module.js"))
             .await
             .unwrap();
         assert_eq!(three.status(), 200);
         assert_eq!(three.text().await.unwrap(), "export const REVISION = '1';");
-        let loader = reqwest::get(format!("{base}/vendor/three/examples/jsm/loaders/GLTFLoader.js"))
-            .await
-            .unwrap();
+        let loader = reqwest::get(format!(
+            "{base}/vendor/three/examples/jsm/loaders/GLTFLoader.js"
+        ))
+        .await
+        .unwrap();
         assert_eq!(loader.status(), 200);
     }
 
@@ -245,7 +256,12 @@ mod tests {
         stream.read_to_end(&mut answer).await.unwrap();
         let answer = String::from_utf8_lossy(&answer);
         let status_line = answer.lines().next().unwrap_or_default();
-        status_line.split(' ').nth(1).unwrap_or_default().parse().unwrap()
+        status_line
+            .split(' ')
+            .nth(1)
+            .unwrap_or_default()
+            .parse()
+            .unwrap()
     }
 
     #[tokio::test]
@@ -259,6 +275,9 @@ mod tests {
 
     #[test]
     fn problem_text_is_escaped() {
-        assert_eq!(escape_html("<a href=\"x\">&</a>"), "&lt;a href=&quot;x&quot;&gt;&amp;&lt;/a&gt;");
+        assert_eq!(
+            escape_html("<a href=\"x\">&</a>"),
+            "&lt;a href=&quot;x&quot;&gt;&amp;&lt;/a&gt;"
+        );
     }
 }
