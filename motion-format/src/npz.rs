@@ -70,7 +70,10 @@ struct Npy {
 
 impl Npy {
     fn f64s(shape: Vec<usize>, values: impl IntoIterator<Item = f64>) -> Self {
-        let data = values.into_iter().flat_map(f64::to_le_bytes).collect();
+        let mut data = Vec::new();
+        for v in values {
+            data.extend_from_slice(&v.to_le_bytes());
+        }
         Npy {
             descr: "<f8",
             shape,

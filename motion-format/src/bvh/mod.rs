@@ -238,8 +238,8 @@ mod tests {
         for (a, b, c) in [
             (0.3, -0.7, 1.9),
             (-2.5, 0.2, 0.1),
-            (0.0, 1.5707963, 0.4),
-            (1.0, -1.5707963, 0.0),
+            (0.0, std::f32::consts::FRAC_PI_2, 0.4),
+            (1.0, -std::f32::consts::FRAC_PI_2, 0.0),
         ] {
             let q = Quat::from_rotation_z(a) * Quat::from_rotation_x(b) * Quat::from_rotation_y(c);
             let (z, x, y) = euler_zxy(q);

@@ -39,7 +39,45 @@ fn end_site_offset(skeleton: &Skeleton, joint: usize) -> Vec3 {
 }
 
 fn write_vec(out: &mut impl Write, v: Vec3) -> std::io::Result<()> {
-    write!(out, "{:.6} {:.6} {:.6}", v.x, v.y, v.z)
+    let mut text = String::new();
+    for (k, x) in v.to_array().into_iter().enumerate() {
+        if k > 0 {
+            text.push(' ');
+        }
+        push_fixed(&mut text, f64::from(x), POSITION_DECIMALS);
+    }
+    out.write_all(text.as_bytes())
+}
+
+/// Decimals of positions and offsets (metres, so 1 µm).
+const POSITION_DECIMALS: u32 = 6;
+/// Decimals of Euler angles (degrees).
+const ANGLE_DECIMALS: u32 = 4;
+
+/// Appends `x` rounded to `decimals` places in fixed notation, through
+/// integer formatting (several times faster than `{:.N}` float formatting,
+/// which matters for 10-minute clips), never writing `-0`.
+fn push_fixed(text: &mut String, x: f64, decimals: u32) {
+    use std::fmt::Write as _;
+    let scale = 10u64.pow(decimals);
+    // Values are finite (HumanMotion::validate) and far below 2^63 / 10^6.
+    let units = (x * scale as f64).round() as i64;
+    if units < 0 {
+        text.push('-');
+    }
+    let units = units.unsigned_abs();
+    // Writing into a String cannot fail.
+    let _ = if decimals == 0 {
+        write!(text, "{units}")
+    } else {
+        write!(
+            text,
+            "{}.{:0width$}",
+            units / scale,
+            units % scale,
+            width = decimals as usize
+        )
+    };
 }
 
 fn write_hierarchy(
@@ -101,20 +139,19 @@ pub fn write_bvh(motion: &HumanMotion, out: &mut impl Write) -> Result<(), Motio
         writeln!(out, "Frame Time: {:.7}", 1.0 / f64::from(motion.fps))?;
         let mut line = String::with_capacity(1024);
         for (root, local) in motion.root_translation.iter().zip(&motion.local_rotations) {
-            use std::fmt::Write as _;
             line.clear();
-            let p = z_up_to_y_up(*root);
-            // Writing into a String cannot fail.
-            let _ = write!(line, "{:.6} {:.6} {:.6}", p.x, p.y, p.z);
+            for (k, x) in z_up_to_y_up(*root).to_array().into_iter().enumerate() {
+                if k > 0 {
+                    line.push(' ');
+                }
+                push_fixed(&mut line, f64::from(x), POSITION_DECIMALS);
+            }
             for &j in &order {
                 let (z, x, y) = euler_zxy(rotation_z_up_to_y_up(local[j]));
-                let _ = write!(
-                    line,
-                    " {:.4} {:.4} {:.4}",
-                    z.to_degrees(),
-                    x.to_degrees(),
-                    y.to_degrees()
-                );
+                for angle in [z, x, y] {
+                    line.push(' ');
+                    push_fixed(&mut line, angle.to_degrees(), ANGLE_DECIMALS);
+                }
             }
             line.push('\n');
             out.write_all(line.as_bytes())?;
@@ -127,6 +164,22 @@ pub fn write_bvh(motion: &HumanMotion, out: &mut impl Write) -> Result<(), Motio
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fixed_notation_rounds_and_never_writes_negative_zero() {
+        let mut text = String::new();
+        for (x, d) in [
+            (1.23456789, 6),
+            (-0.00000004, 6),
+            (-12.34566, 4),
+            (0.5, 0),
+            (-3.0, 2),
+        ] {
+            push_fixed(&mut text, x, d);
+            text.push(' ');
+        }
+        assert_eq!(text, "1.234568 0.000000 -12.3457 1 -3.00 ");
+    }
 
     #[test]
     fn depth_first_order_visits_parents_first() {

@@ -102,7 +102,7 @@ impl Document {
     }
 
     fn skeleton_nodes(&mut self, motion: &HumanMotion) {
-        for j in 0..JOINT_COUNT {
+        for (j, name) in JOINT_NAMES.iter().enumerate() {
             let children: Vec<usize> = (0..JOINT_COUNT)
                 .filter(|&c| PARENTS[c] == j as i32)
                 .collect();
@@ -111,7 +111,7 @@ impl Document {
             } else {
                 z_up_to_y_up(motion.skeleton.rest_offsets[j])
             };
-            let mut node = json!({ "name": JOINT_NAMES[j], "translation": translation.to_array() });
+            let mut node = json!({ "name": name, "translation": translation.to_array() });
             if j < ROTATED_JOINT_COUNT {
                 let q = rotation_z_up_to_y_up(motion.local_rotations[0][j]).normalize();
                 node["rotation"] = json!(q.to_array());

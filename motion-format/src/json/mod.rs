@@ -11,9 +11,10 @@
 //!
 //! Numbers are rounded so that a 10-minute capture stays manageable:
 //! positions, translations, offsets and vertices to 4 decimals (0.1 mm),
-//! quaternions to 5 decimals. A 10-minute 30 fps motion (18 000 frames) with an
-//! object is about 36 MB of JSON, roughly 8 MB gzipped (measured by
-//! `benches/write_formats.rs`).
+//! quaternions to 5 decimals. A 10-minute 30 fps motion (18 000 frames) with a
+//! 1 734-vertex object is 34 MB of JSON, 9.5 MB deflated (the JSON Lines
+//! variant: 37 MB, 10.8 MB deflated), written in about 0.6 s on one core
+//! (`benches/write_formats.rs`).
 //!
 //! Round trip: reading a file and writing it again gives the same bytes,
 //! because every written number is the shortest decimal of a rounded value and
