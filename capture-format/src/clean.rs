@@ -279,7 +279,8 @@ pub(crate) fn clean(
     let scale = unit.seconds();
 
     // Classify every row; runs of tracking-loss rows become spans.
-    let mut kept: Vec<(RawPose, DQuat)> = Vec::with_capacity(rows.len());
+    // Indices into `rows` of the kept rows, with their rotations.
+    let mut kept: Vec<(usize, DQuat)> = Vec::with_capacity(rows.len());
     let mut loss_runs: Vec<(f64, f64)> = Vec::new();
     let mut current_loss: Option<(f64, f64)> = None;
     for (i, raw) in rows.iter().enumerate() {
@@ -302,12 +303,12 @@ pub(crate) fn clean(
                     loss_runs.push(span);
                 }
                 if let Some((last, _)) = kept.last()
-                    && (raw.time - last.time) * scale < DUPLICATE_EPS_S
+                    && (raw.time - rows[*last].time) * scale < DUPLICATE_EPS_S
                 {
                     record(&mut dropped, DropReason::Duplicate, raw.row);
                     continue;
                 }
-                kept.push((*raw, q));
+                kept.push((i, q));
             }
             Err(reason) => {
                 record(&mut dropped, reason, raw.row);
@@ -367,28 +368,31 @@ pub(crate) fn clean(
         _ => {}
     }
 
-    let t0 = kept[0].0.time;
-    let mut quats: Vec<DQuat> = kept
+    let t0 = rows[kept[0].0].time;
+    let flip = gl_cv_flip();
+    let mut frames: Vec<CameraFrame> = kept
         .iter()
-        .map(|(_, q)| {
-            if opts.camera_axes_cv {
-                *q * gl_cv_flip()
-            } else {
-                *q
+        .map(|&(i, q)| {
+            let raw = &rows[i];
+            CameraFrame {
+                time_s: (raw.time - t0) * scale,
+                pose: RigidPose::new(
+                    if opts.camera_axes_cv { q * flip } else { q },
+                    raw.translation,
+                ),
+                intrinsics: raw.intrinsics,
+                tracking: raw.tracking,
             }
         })
         .collect();
-    unify_hemispheres(&mut quats);
-    let frames: Vec<CameraFrame> = kept
-        .iter()
-        .zip(quats)
-        .map(|((raw, _), q)| CameraFrame {
-            time_s: (raw.time - t0) * scale,
-            pose: RigidPose::new(q, raw.translation),
-            intrinsics: raw.intrinsics,
-            tracking: raw.tracking,
-        })
-        .collect();
+    // One hemisphere throughout (q · q_prev ≥ 0), as `unify_hemispheres`.
+    for i in 1..frames.len() {
+        let prev = frames[i - 1].pose.rotation;
+        let q = &mut frames[i].pose.rotation;
+        if q.dot(prev) < 0.0 {
+            *q = -*q;
+        }
+    }
     let times: Vec<f64> = frames.iter().map(|f| f.time_s).collect();
     let (segments, gaps, median_dt) = split_at_gaps(&times);
     // Two or more frames with distinct times: the median is positive.

@@ -6,7 +6,9 @@
 //! is `ARFrame.timestamp` in nanoseconds of uptime.
 
 use super::layout::rows_3x4;
-use super::text::{TableShape, data_lines, decode, detect_delimiter, for_each_row, numbers};
+use super::text::{
+    TableShape, data_lines, decode, detect_delimiter, for_each_row, line_count, numbers,
+};
 use super::{CameraAxes, ParseOptions, ParsedPoseLog, PoseLogError, PoseLogFormat, Source};
 use crate::clean::{CleanOptions, RawPose, RawRotation, TimeUnit, clean};
 use crate::input::InputFiles;
@@ -29,7 +31,7 @@ pub(crate) fn parse(
         });
     };
     let mut warnings = Vec::new();
-    let mut rows = Vec::new();
+    let mut rows = Vec::with_capacity(line_count(text));
     let shape = TableShape {
         delimiter: detect_delimiter(first),
         skip_header: false,

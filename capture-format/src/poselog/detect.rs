@@ -8,6 +8,13 @@ use super::text::{Delimiter, data_lines, detect_delimiter, split_fields};
 use super::{PoseLogError, PoseLogFormat};
 use crate::input::{InputFile, InputFiles};
 
+/// The one key detection needs from a JSON document (the rest is skipped
+/// without being built).
+#[derive(serde::Deserialize)]
+struct Probe {
+    format: Option<String>,
+}
+
 /// A file (or folder) whose content fits a format.
 #[derive(Debug, Clone, PartialEq, Eq)]
 struct Candidate {
@@ -43,9 +50,13 @@ pub(crate) fn files_in<'a>(
     input.files.iter().filter(move |f| f.dir() == dir)
 }
 
-fn contains(haystack: &[u8], needle: &[u8]) -> bool {
-    haystack.windows(needle.len()).any(|w| w == needle)
+/// Whether `needle` occurs in the text (invalid UTF-8 replaced).
+fn contains(haystack: &str, needle: &str) -> bool {
+    haystack.contains(needle)
 }
+
+/// Text sniffing looks at no more than this many leading bytes.
+const SNIFF_BYTES: usize = 64 * 1024;
 
 fn is_blank(bytes: &[u8]) -> bool {
     bytes.iter().all(u8::is_ascii_whitespace)
@@ -177,19 +188,23 @@ fn sniff_table(file: &InputFile, text: &str) -> Option<Candidate> {
 
 fn sniff_json(file: &InputFile) -> Option<Candidate> {
     let bytes = &file.bytes;
+    let text = match std::str::from_utf8(bytes) {
+        Ok(valid) => std::borrow::Cow::Borrowed(valid),
+        Err(_) => String::from_utf8_lossy(bytes),
+    };
     let name = file.file_name().to_ascii_lowercase();
     let dir_candidate = |format, named| Candidate {
         format,
         file: dir_label(file.dir()),
         named,
     };
-    if contains(bytes, b"\"cameraPoseARFrame\"") {
+    if contains(&text, "\"cameraPoseARFrame\"") {
         return Some(dir_candidate(
             PoseLogFormat::ThreeDScannerApp,
             name.starts_with("frame_"),
         ));
     }
-    if contains(bytes, b"\"t_00\"") && contains(bytes, b"\"t_23\"") {
+    if contains(&text, "\"t_00\"") && contains(&text, "\"t_23\"") {
         let dir = file.dir().rsplit('/').next().unwrap_or("");
         return Some(dir_candidate(
             PoseLogFormat::PolycamRaw,
@@ -201,24 +216,23 @@ fn sniff_json(file: &InputFile) -> Option<Candidate> {
         file: file.path.clone(),
         named,
     };
-    if contains(bytes, b"omomo-pose-log") {
-        let is_native =
-            |v: &Value| v.get("format").and_then(Value::as_str) == Some("omomo-pose-log");
-        if let Ok(value) = serde_json::from_slice::<Value>(bytes) {
-            return is_native(&value).then(|| candidate(PoseLogFormat::Native, true));
+    if contains(&text, "omomo-pose-log") {
+        // A document whose `format` is ours; else JSON Lines when the first
+        // line is such a header; else a broken native document, whose parser
+        // reports where it breaks. `Probe` skips everything but `format`.
+        let is_native = |p: &Probe| p.format.as_deref() == Some(super::native::FORMAT_ID);
+        if let Ok(probe) = serde_json::from_slice::<Probe>(bytes) {
+            return is_native(&probe).then(|| candidate(PoseLogFormat::Native, true));
         }
-        // Not one document: JSON Lines when the first line is a native
-        // header, else a broken native document whose parser reports where.
-        let text = String::from_utf8_lossy(bytes);
         let header = data_lines(&text)
             .next()
-            .and_then(|(_, first)| serde_json::from_str::<Value>(first).ok());
+            .and_then(|(_, first)| serde_json::from_str::<Probe>(first).ok());
         return Some(match header {
             Some(h) if is_native(&h) => candidate(PoseLogFormat::NativeJsonLines, true),
             _ => candidate(PoseLogFormat::Native, true),
         });
     }
-    if contains(bytes, b"\"transform_matrix\"") {
+    if contains(&text, "\"transform_matrix\"") {
         let value: Value = serde_json::from_slice(bytes).ok()?;
         let frames = value.get("frames")?.as_array()?;
         let nerfcapture = frames.iter().any(|f| f.get("timestamp").is_some())
@@ -232,7 +246,7 @@ fn sniff_json(file: &InputFile) -> Option<Candidate> {
         };
         return Some(candidate(format, name.starts_with("transforms")));
     }
-    if contains(bytes, b"\"poses\"") {
+    if contains(&text, "\"poses\"") {
         let value: Value = serde_json::from_slice(bytes).ok()?;
         let poses = value.get("poses")?.as_array()?;
         let looks = poses
@@ -248,10 +262,10 @@ fn sniff(file: &InputFile) -> Option<Candidate> {
     if *first == b'{' || *first == b'[' {
         return sniff_json(file);
     }
-    // Sniff invalid UTF-8 leniently, so that the parser, not detection,
-    // reports where the bad bytes are.
-    let text = String::from_utf8_lossy(&file.bytes);
-    sniff_table(file, &text)
+    // Sniff a prefix, and invalid UTF-8 leniently, so that the parser, not
+    // detection, reports where the bad bytes are.
+    let head = &file.bytes[..file.bytes.len().min(SNIFF_BYTES)];
+    sniff_table(file, &String::from_utf8_lossy(head))
 }
 
 fn candidates(input: &InputFiles) -> Vec<Candidate> {

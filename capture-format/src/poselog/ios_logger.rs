@@ -9,7 +9,7 @@
 
 use glam::{DQuat, DVec3};
 
-use super::text::{Delimiter, TableShape, decode, for_each_row, numbers};
+use super::text::{Delimiter, TableShape, decode, for_each_row, line_count, numbers};
 use super::{CameraAxes, ParseOptions, ParsedPoseLog, PoseLogError, PoseLogFormat, Source};
 use crate::clean::{CleanOptions, RawPose, RawRotation, TimeUnit, clean};
 use crate::input::InputFiles;
@@ -29,7 +29,7 @@ pub(crate) fn parse(
 ) -> Result<ParsedPoseLog, PoseLogError> {
     let text = decode(file, super::file(input, file)?)?;
     let mut warnings = Vec::new();
-    let mut rows = Vec::new();
+    let mut rows = Vec::with_capacity(line_count(text));
     let shape = TableShape {
         delimiter: Delimiter::Comma,
         skip_header: false,

@@ -9,6 +9,7 @@ use std::collections::BTreeMap;
 
 use glam::{DQuat, DVec3};
 use serde::Deserialize;
+use serde::de::IgnoredAny;
 use serde_json::Value;
 
 use super::layout::row_major_4x4;
@@ -98,7 +99,8 @@ struct FrameV1 {
     tracking_state: Option<TrackingV1>,
 }
 
-/// Every key but `frames`, which JSON Lines puts on later lines.
+/// The document (JSON) or the header line (JSON Lines, where `frames` is
+/// absent and the frames follow one per line).
 #[derive(Debug, Deserialize)]
 struct HeaderV1 {
     format: String,
@@ -109,8 +111,30 @@ struct HeaderV1 {
     world: Option<WorldV1>,
     #[serde(default)]
     floor_planes: Vec<FloorPlaneV1>,
-    #[serde(flatten)]
-    other: BTreeMap<String, Value>,
+    frames: Option<Vec<FrameV1>>,
+}
+
+/// Every top-level key version 1 defines.
+const KNOWN_KEYS: [&str; 8] = [
+    "format",
+    "version",
+    "kind",
+    "time_unit",
+    "camera_axes",
+    "world",
+    "floor_planes",
+    "frames",
+];
+
+/// Top-level keys version 1 does not define (values skipped unbuilt).
+fn unknown_keys(json: &[u8]) -> Vec<String> {
+    serde_json::from_slice::<BTreeMap<String, IgnoredAny>>(json)
+        .map(|keys| {
+            keys.into_keys()
+                .filter(|k| !KNOWN_KEYS.contains(&k.as_str()))
+                .collect()
+        })
+        .unwrap_or_default()
 }
 
 fn check_header(file: &str, header: &HeaderV1) -> Result<(), PoseLogError> {
@@ -189,15 +213,13 @@ pub(crate) fn parse(
     options: &super::ParseOptions,
 ) -> Result<super::ParsedPoseLog, PoseLogError> {
     let bytes = super::file(input, file)?;
-    let (header, rows) = match format {
+    let (header, rows, unknown) = match format {
         PoseLogFormat::NativeJsonLines => read_json_lines(file, bytes)?,
         _ => read_document(file, bytes)?,
     };
     check_header(file, &header)?;
-    let warnings: Vec<String> = header
-        .other
-        .keys()
-        .filter(|k| k.as_str() != "frames")
+    let warnings: Vec<String> = unknown
+        .iter()
         .map(|k| format!("unknown key {k:?} ignored"))
         .collect();
     let kind = match header.kind {
@@ -248,48 +270,63 @@ pub(crate) fn parse(
     Ok(source.finish(cleaned))
 }
 
-fn read_document(file: &str, bytes: &[u8]) -> Result<(HeaderV1, Vec<RawPose>), PoseLogError> {
-    let mut value: Value =
-        serde_json::from_slice(bytes).map_err(|e| PoseLogError::from_json(file, &e))?;
-    let frames = match value.as_object_mut().and_then(|o| o.remove("frames")) {
-        Some(frames) => frames,
-        None => {
-            return Err(PoseLogError::MissingField {
-                file: file.to_string(),
-                field: "frames".to_string(),
-                expected: "an array of frame objects".to_string(),
-            });
-        }
-    };
-    let header: HeaderV1 =
-        serde_json::from_value(value).map_err(|e| PoseLogError::from_json(file, &e))?;
-    let Value::Array(frames) = frames else {
-        return Err(PoseLogError::Schema {
+type Read = (HeaderV1, Vec<RawPose>, Vec<String>);
+
+fn read_document(file: &str, bytes: &[u8]) -> Result<Read, PoseLogError> {
+    // Fast path: straight into the schema types. On failure, the slower
+    // generic pass below finds which frame is wrong.
+    let mut header: HeaderV1 =
+        serde_json::from_slice(bytes).map_err(|e| locate_error(file, bytes, &e))?;
+    let Some(frames) = header.frames.take() else {
+        return Err(PoseLogError::MissingField {
             file: file.to_string(),
-            line: 0,
-            message: "frames must be an array of frame objects".to_string(),
+            field: "frames".to_string(),
+            expected: "an array of frame objects".to_string(),
         });
     };
     let rows = frames
         .into_iter()
         .enumerate()
-        .map(|(i, f)| {
-            let frame: FrameV1 = serde_json::from_value(f).map_err(|e| {
-                let mut err = PoseLogError::from_json(file, &e);
-                if let PoseLogError::MissingField { field, .. } = &mut err {
-                    *field = format!("frames[{i}].{field}");
-                } else if let PoseLogError::Schema { message, .. } = &mut err {
-                    *message = format!("frames[{i}]: {message}");
-                }
-                err
-            })?;
-            raw_pose(file, i, frame)
-        })
+        .map(|(i, f)| raw_pose(file, i, f))
         .collect::<Result<Vec<_>, _>>()?;
-    Ok((header, rows))
+    Ok((header, rows, unknown_keys(bytes)))
 }
 
-fn read_json_lines(file: &str, bytes: &[u8]) -> Result<(HeaderV1, Vec<RawPose>), PoseLogError> {
+/// The error of a document that failed the typed parse, naming the frame
+/// (`frames[3].timestamp`) where it can.
+fn locate_error(file: &str, bytes: &[u8], fast: &serde_json::Error) -> PoseLogError {
+    let fallback = || PoseLogError::from_json(file, fast);
+    let Ok(mut value) = serde_json::from_slice::<Value>(bytes) else {
+        return fallback();
+    };
+    let Some(frames) = value.as_object_mut().and_then(|o| o.remove("frames")) else {
+        return fallback();
+    };
+    if let Err(e) = serde_json::from_value::<HeaderV1>(value) {
+        return PoseLogError::from_json(file, &e);
+    }
+    let Value::Array(frames) = frames else {
+        return PoseLogError::Schema {
+            file: file.to_string(),
+            line: 0,
+            message: "frames must be an array of frame objects".to_string(),
+        };
+    };
+    for (i, f) in frames.into_iter().enumerate() {
+        if let Err(e) = serde_json::from_value::<FrameV1>(f) {
+            let mut err = PoseLogError::from_json(file, &e);
+            if let PoseLogError::MissingField { field, .. } = &mut err {
+                *field = format!("frames[{i}].{field}");
+            } else if let PoseLogError::Schema { message, .. } = &mut err {
+                *message = format!("frames[{i}]: {message}");
+            }
+            return err;
+        }
+    }
+    fallback()
+}
+
+fn read_json_lines(file: &str, bytes: &[u8]) -> Result<Read, PoseLogError> {
     let text = decode(file, bytes)?;
     let mut lines = data_lines(text);
     let Some((header_line, header_text)) = lines.next() else {
@@ -317,11 +354,20 @@ fn read_json_lines(file: &str, bytes: &[u8]) -> Result<(HeaderV1, Vec<RawPose>),
     };
     let header: HeaderV1 =
         serde_json::from_str(header_text).map_err(|e| at_line(header_line, e))?;
+    if header.frames.is_some() {
+        return Err(PoseLogError::Schema {
+            file: file.to_string(),
+            line: header_line,
+            message: "a JSON Lines header has no frames key: frames follow, one per line"
+                .to_string(),
+        });
+    }
+    let unknown = unknown_keys(header_text.as_bytes());
     let rows = lines
         .map(|(line, body)| {
             let frame: FrameV1 = serde_json::from_str(body).map_err(|e| at_line(line, e))?;
             raw_pose(file, line, frame)
         })
         .collect::<Result<Vec<_>, _>>()?;
-    Ok((header, rows))
+    Ok((header, rows, unknown))
 }

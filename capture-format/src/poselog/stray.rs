@@ -20,7 +20,9 @@
 
 use glam::{DQuat, DVec3};
 
-use super::text::{Delimiter, TableShape, data_lines, decode, for_each_row, numbers, split_fields};
+use super::text::{
+    Delimiter, TableShape, data_lines, decode, for_each_row, line_count, numbers, split_fields,
+};
 use super::{CameraAxes, ParseOptions, ParsedPoseLog, PoseLogError, PoseLogFormat, Source};
 use crate::clean::{CleanOptions, RawPose, RawRotation, TimeUnit, clean};
 use crate::input::InputFiles;
@@ -137,7 +139,7 @@ pub(crate) fn parse(
         format!("{}-{}", columns.min, columns.max)
     };
     let mut warnings = Vec::new();
-    let mut rows = Vec::new();
+    let mut rows = Vec::with_capacity(line_count(text));
     let mut per_frame_intrinsics = false;
     let shape = TableShape {
         delimiter: Delimiter::Comma,

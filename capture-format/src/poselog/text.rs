@@ -34,9 +34,14 @@ pub(crate) fn decode<'a>(file: &str, bytes: &'a [u8]) -> Result<&'a str, PoseLog
 pub(crate) fn data_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
     text.split('\n').enumerate().filter_map(|(i, line)| {
         let line = line.strip_suffix('\r').unwrap_or(line);
-        let trimmed = line.trim();
+        let trimmed = line.trim_ascii();
         (!trimmed.is_empty() && !trimmed.starts_with('#')).then_some((i + 1, line))
     })
+}
+
+/// An upper bound on the rows of a text (its line count), for reserving.
+pub(crate) fn line_count(text: &str) -> usize {
+    text.bytes().filter(|b| *b == b'\n').count() + 1
 }
 
 /// The separator a data line uses.
@@ -51,9 +56,25 @@ pub(crate) fn detect_delimiter(line: &str) -> Delimiter {
 /// Splits a line into trimmed fields, dropping trailing empty ones.
 pub(crate) fn split_fields<'a>(line: &'a str, delimiter: Delimiter, out: &mut Vec<&'a str>) {
     out.clear();
+    // One pass over the bytes; splitting at ASCII separators keeps every
+    // slice on a char boundary.
+    let bytes = line.as_bytes();
+    let mut start = 0;
     match delimiter {
-        Delimiter::Comma => out.extend(line.split(',').map(str::trim)),
-        Delimiter::Whitespace => out.extend(line.split_whitespace()),
+        Delimiter::Comma => out.extend(line.split(',').map(str::trim_ascii)),
+        Delimiter::Whitespace => {
+            for (i, &b) in bytes.iter().enumerate() {
+                if b == b' ' || b == b'\t' {
+                    if i > start {
+                        out.push(&line[start..i]);
+                    }
+                    start = i + 1;
+                }
+            }
+            if bytes.len() > start {
+                out.push(&line[start..]);
+            }
+        }
     }
     while out.last().is_some_and(|f| f.is_empty()) {
         out.pop();
