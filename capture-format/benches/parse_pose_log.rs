@@ -1,6 +1,8 @@
 //! Parse time of a 10-minute, 60 Hz pose log (36 000 rows) per format:
 //! generates the logs in memory, parses each N times (detection, cleaning
-//! and all) and prints the median and fastest run. Target: < 50 ms.
+//! and all) and prints the median and fastest wall time and the median
+//! on-CPU time of the parsing thread (robust on a shared machine).
+//! Target: < 50 ms.
 //!
 //! Run: `cargo bench -p capture-format --bench parse_pose_log [-- FORMAT]`.
 
