@@ -1,6 +1,6 @@
-//! Writes a synthetic 4-second walk carrying a box in every format this
-//! crate supports, into the directory given as the first argument:
-//! `cargo run -p motion-format --example export_walk -- out/`.
+//! Writes a synthetic walk carrying a box (120 frames = 4 s unless a frame
+//! count is given) in every format this crate supports, into a directory:
+//! `cargo run -p motion-format --example export_walk -- out/ [FRAMES]`.
 
 use std::fs::File;
 use std::path::PathBuf;
@@ -10,7 +10,11 @@ use motion_format::{Skeleton, synthetic};
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| ".".to_owned()));
     std::fs::create_dir_all(&dir)?;
-    let motion = synthetic::walk_with_box(120, 30.0, Skeleton::default_body(), 4)?;
+    let frames = match std::env::args().nth(2) {
+        Some(n) => n.parse()?,
+        None => 120,
+    };
+    let motion = synthetic::walk_with_box(frames, 30.0, Skeleton::default_body(), 4)?;
     motion_format::write_json(&motion, &mut File::create(dir.join("walk.json"))?)?;
     motion_format::write_jsonl(&motion, &mut File::create(dir.join("walk.jsonl"))?)?;
     motion_format::write_glb(&motion, &mut File::create(dir.join("walk.glb"))?)?;

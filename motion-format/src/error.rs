@@ -35,6 +35,16 @@ pub enum MotionError {
         /// The frame (or, for skeleton and mesh data, the element index).
         frame: usize,
     },
+    /// A rotation is not (close to) a unit quaternion.
+    #[error("{field} at frame {frame} has norm {norm}, expected a unit quaternion (within 0.1)")]
+    NotUnitQuaternion {
+        /// The channel holding the rotation.
+        field: &'static str,
+        /// The frame.
+        frame: usize,
+        /// The quaternion's length.
+        norm: f32,
+    },
     /// A body height is not a positive finite number of metres.
     #[error("body height {height_m} m is not a positive finite number")]
     InvalidHeight {

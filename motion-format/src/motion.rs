@@ -55,6 +55,10 @@ impl ObjectAnimation {
             "object.translations",
             self.translations.iter().map(|v| v.is_finite()),
         )?;
+        check_unit(
+            "object.rotations",
+            self.rotations.iter().map(std::slice::from_ref),
+        )?;
         check_finite(
             "object.vertices",
             self.vertices.iter().map(|v| v.is_finite()),
@@ -255,6 +259,14 @@ impl HumanMotion {
             "root_translation",
             self.root_translation.iter().map(|v| v.is_finite()),
         )?;
+        check_unit(
+            "global_rotations",
+            self.global_rotations.iter().map(|f| f.as_slice()),
+        )?;
+        check_unit(
+            "local_rotations",
+            self.local_rotations.iter().map(|f| f.as_slice()),
+        )?;
         if let Some(object) = &self.object {
             object.validate(frames)?;
         }
@@ -280,6 +292,24 @@ fn check_len(field: &'static str, expected: usize, found: usize) -> Result<(), M
             found,
         })
     }
+}
+
+/// Rotations must be unit quaternions up to rounding (files store them with
+/// 5 decimals); a zero or wildly scaled quaternion is not a rotation.
+fn check_unit<'a>(
+    field: &'static str,
+    frames: impl Iterator<Item = &'a [Quat]>,
+) -> Result<(), MotionError> {
+    for (frame, rotations) in frames.enumerate() {
+        if let Some(q) = rotations.iter().find(|q| (q.length() - 1.0).abs() > 0.1) {
+            return Err(MotionError::NotUnitQuaternion {
+                field,
+                frame,
+                norm: q.length(),
+            });
+        }
+    }
+    Ok(())
 }
 
 fn check_finite(
@@ -370,7 +400,14 @@ mod tests {
         assert!(
             HumanMotion::from_local(0.0, body.clone(), vec![Vec3::ZERO], frames.clone()).is_err()
         );
-        let err = HumanMotion::from_local(30.0, body, vec![Vec3::NAN], frames).unwrap_err();
+        let err = HumanMotion::from_local(30.0, body.clone(), vec![Vec3::NAN], frames).unwrap_err();
         assert!(matches!(err, MotionError::NonFinite { frame: 0, .. }));
+        let mut zero = [Quat::IDENTITY; ROTATED_JOINT_COUNT];
+        zero[3] = Quat::from_xyzw(0.0, 0.0, 0.0, 0.0);
+        let err = HumanMotion::from_local(30.0, body, vec![Vec3::ZERO], vec![zero]).unwrap_err();
+        assert!(
+            matches!(err, MotionError::NotUnitQuaternion { frame: 0, .. }),
+            "{err}"
+        );
     }
 }

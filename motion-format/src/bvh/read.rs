@@ -10,6 +10,10 @@ use crate::error::MotionError;
 /// stack (real skeletons are at most a few dozen levels deep).
 const MAX_DEPTH: usize = 256;
 
+/// A hierarchy without channels has no frame data to bound its `Frames:`
+/// count; this is the most we accept (over 9 hours at 30 fps).
+const MAX_EMPTY_FRAMES: usize = 1_000_000;
+
 struct Tokens<'a> {
     bytes: &'a [u8],
     pos: usize,
@@ -54,7 +58,7 @@ impl<'a> Tokens<'a> {
         Some((text, self.line))
     }
 
-    fn expect(&mut self, what: &str) -> Result<usize, MotionError> {
+    fn keyword(&mut self, what: &str) -> Result<usize, MotionError> {
         match self.next() {
             Some((t, line)) if t.eq_ignore_ascii_case(what) => Ok(line),
             other => Err(unexpected(other, &format!("{what:?}"), self.line)),
@@ -115,10 +119,10 @@ impl Parser<'_> {
                 found: name,
             });
         }
-        self.tokens.expect("{")?;
-        self.tokens.expect("OFFSET")?;
+        self.tokens.keyword("{")?;
+        self.tokens.keyword("OFFSET")?;
         let offset = self.offset()?;
-        self.tokens.expect("CHANNELS")?;
+        self.tokens.keyword("CHANNELS")?;
         let (count_token, line) = self.tokens.word("a channel count")?;
         let count: usize = count_token.parse().map_err(|_| MotionError::BvhSyntax {
             line,
@@ -161,11 +165,11 @@ impl Parser<'_> {
                     self.joint_body(child.to_owned(), Some(index), depth + 1)?;
                 }
                 Some((t, _)) if t.eq_ignore_ascii_case("End") => {
-                    self.tokens.expect("Site")?;
-                    self.tokens.expect("{")?;
-                    self.tokens.expect("OFFSET")?;
+                    self.tokens.keyword("Site")?;
+                    self.tokens.keyword("{")?;
+                    self.tokens.keyword("OFFSET")?;
                     let offset = self.offset()?;
-                    self.tokens.expect("}")?;
+                    self.tokens.keyword("}")?;
                     let name = format!("{}_end", self.joints[index].name);
                     self.joints.push(BvhJoint {
                         name,
@@ -203,7 +207,7 @@ pub fn read_bvh(bytes: &[u8]) -> Result<BvhClip, MotionError> {
         joints: Vec::new(),
         channel_count: 0,
     };
-    parser.tokens.expect("HIERARCHY")?;
+    parser.tokens.keyword("HIERARCHY")?;
     loop {
         match parser.tokens.next() {
             Some((t, _)) if t.eq_ignore_ascii_case("ROOT") => {
@@ -244,7 +248,7 @@ pub fn read_bvh(bytes: &[u8]) -> Result<BvhClip, MotionError> {
         expected: "a frame count".to_owned(),
         found: declared_token.to_owned(),
     })?;
-    tokens.expect("Frame")?;
+    tokens.keyword("Frame")?;
     let (t, line) = tokens.word("\"Time:\"")?;
     let frame_time = match t.get(..5) {
         Some(head) if head.eq_ignore_ascii_case("Time:") && t.len() > 5 => {
@@ -269,7 +273,17 @@ pub fn read_bvh(bytes: &[u8]) -> Result<BvhClip, MotionError> {
 
     let mut frames = Vec::with_capacity(declared.min(1 << 20));
     if channel_count == 0 {
-        // Nothing to read per frame: the header is all there is.
+        // Nothing to read per frame: the header is all there is. Cap the
+        // count so a hostile header cannot make us allocate without bound.
+        if declared > MAX_EMPTY_FRAMES {
+            return Err(MotionError::BvhSyntax {
+                line,
+                expected: format!(
+                    "at most {MAX_EMPTY_FRAMES} frames in a hierarchy without channels"
+                ),
+                found: declared.to_string(),
+            });
+        }
         frames.resize(declared, Vec::new());
     } else {
         let mut row = Vec::with_capacity(channel_count);

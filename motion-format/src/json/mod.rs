@@ -248,21 +248,21 @@ pub fn read_json(bytes: &[u8]) -> Result<HumanMotion, MotionError> {
         &ch.joint_positions,
         3,
         "channels.joint_positions",
-        frames * JOINT_COUNT,
+        frames.saturating_mul(JOINT_COUNT),
         Vec3::from_slice,
     )?);
     let global_rotations = group(flat(
         &ch.global_rotations,
         4,
         "channels.global_rotations",
-        frames * ROTATED_JOINT_COUNT,
+        frames.saturating_mul(ROTATED_JOINT_COUNT),
         Quat::from_slice,
     )?);
     let local_rotations = group(flat(
         &ch.local_rotations,
         4,
         "channels.local_rotations",
-        frames * ROTATED_JOINT_COUNT,
+        frames.saturating_mul(ROTATED_JOINT_COUNT),
         Quat::from_slice,
     )?);
     let root_translation = flat(
