@@ -50,11 +50,6 @@ pub(crate) fn files_in<'a>(
     input.files.iter().filter(move |f| f.dir() == dir)
 }
 
-/// Whether `needle` occurs in the text (invalid UTF-8 replaced).
-fn contains(haystack: &str, needle: &str) -> bool {
-    haystack.contains(needle)
-}
-
 /// Text sniffing looks at no more than this many leading bytes.
 const SNIFF_BYTES: usize = 64 * 1024;
 
@@ -198,13 +193,13 @@ fn sniff_json(file: &InputFile) -> Option<Candidate> {
         file: dir_label(file.dir()),
         named,
     };
-    if contains(&text, "\"cameraPoseARFrame\"") {
+    if text.contains("\"cameraPoseARFrame\"") {
         return Some(dir_candidate(
             PoseLogFormat::ThreeDScannerApp,
             name.starts_with("frame_"),
         ));
     }
-    if contains(&text, "\"t_00\"") && contains(&text, "\"t_23\"") {
+    if text.contains("\"t_00\"") && text.contains("\"t_23\"") {
         let dir = file.dir().rsplit('/').next().unwrap_or("");
         return Some(dir_candidate(
             PoseLogFormat::PolycamRaw,
@@ -216,7 +211,7 @@ fn sniff_json(file: &InputFile) -> Option<Candidate> {
         file: file.path.clone(),
         named,
     };
-    if contains(&text, "omomo-pose-log") {
+    if text.contains("omomo-pose-log") {
         // A document whose `format` is ours; else JSON Lines when the first
         // line is such a header; else a broken native document, whose parser
         // reports where it breaks. `Probe` skips everything but `format`.
@@ -232,7 +227,7 @@ fn sniff_json(file: &InputFile) -> Option<Candidate> {
             _ => candidate(PoseLogFormat::Native, true),
         });
     }
-    if contains(&text, "\"transform_matrix\"") {
+    if text.contains("\"transform_matrix\"") {
         let value: Value = serde_json::from_slice(bytes).ok()?;
         let frames = value.get("frames")?.as_array()?;
         let nerfcapture = frames.iter().any(|f| f.get("timestamp").is_some())
@@ -246,7 +241,7 @@ fn sniff_json(file: &InputFile) -> Option<Candidate> {
         };
         return Some(candidate(format, name.starts_with("transforms")));
     }
-    if contains(&text, "\"poses\"") {
+    if text.contains("\"poses\"") {
         let value: Value = serde_json::from_slice(bytes).ok()?;
         let poses = value.get("poses")?.as_array()?;
         let looks = poses
