@@ -1,6 +1,9 @@
 //! `build_capture` on synthetic pose logs with known answers: the object
-//! track comes out in the z-up floor frame at 30 fps, segments are never
+//! track comes out in the z-up floor frame at 30 fps, long gaps are never
 //! bridged, and every assumption shows up in the report.
+
+// Segments are frame ranges; a one-segment `vec![0..n]` is meant.
+#![allow(clippy::single_range_in_vec_init)]
 
 use std::ops::Range;
 
