@@ -339,3 +339,40 @@ fn obj_attribute_indices_are_ignored_even_when_absurd() {
     // `v 2 0 0 2` is (1, 0, 0) after dividing by w.
     assert!(mesh.vertices.contains(&Vec3::new(1.0, 0.0, 0.0)));
 }
+
+#[test]
+fn required_material_extensions_are_ignored_but_geometry_ones_are_not() {
+    let (v, f) = box_mesh(LO, HI);
+    let (mut json, bin) = glb_json(&v, &f);
+    json["extensionsRequired"] =
+        serde_json::json!(["KHR_texture_transform", "KHR_materials_unlit"]);
+    let (mesh, report) = load_mesh(
+        "tex.glb",
+        &glb_container(&json, &bin),
+        &MeshOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(mesh.faces.len(), 12);
+    assert_eq!(
+        report
+            .warnings
+            .iter()
+            .filter(|w| w.contains("ignored required gltf extension"))
+            .count(),
+        2
+    );
+    for geometry in [
+        "EXT_meshopt_compression",
+        "EXT_mesh_gpu_instancing",
+        "KHR_mesh_quantization",
+    ] {
+        json["extensionsRequired"] = serde_json::json!([geometry]);
+        let err = load_mesh(
+            "g.glb",
+            &glb_container(&json, &bin),
+            &MeshOptions::default(),
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains(geometry), "{err}");
+    }
+}

@@ -8,8 +8,10 @@
 //! the vertex positions, so the mesh is what a viewer shows. Every primitive
 //! with mode TRIANGLES, TRIANGLE_STRIP or TRIANGLE_FAN contributes, indexed or
 //! not; point and line primitives are skipped with a warning. Sparse
-//! accessors, external buffers, quantised positions and compression
-//! extensions are rejected with [`MeshError::GltfUnsupported`].
+//! accessors, external buffers, quantised positions and required geometry
+//! extensions (compression, instancing, anything unknown) are rejected with
+//! [`MeshError::GltfUnsupported`]; required material and texture extensions
+//! are ignored with a warning.
 
 use glam::{DMat4, DQuat, DVec3};
 
@@ -21,6 +23,14 @@ const GLB_MAGIC: &[u8; 4] = b"glTF";
 const CHUNK_JSON: u32 = 0x4E4F_534A;
 const CHUNK_BIN: u32 = 0x004E_4942;
 const COMPONENT_F32: u32 = 5126;
+/// Prefixes of required extensions that only affect appearance, so a
+/// geometry reader may ignore them.
+const NON_GEOMETRY_EXTENSIONS: [&str; 4] = [
+    "KHR_materials_",
+    "KHR_texture_",
+    "EXT_texture_",
+    "KHR_lights_punctual",
+];
 pub(super) const MODE_TRIANGLES: u32 = 4;
 const MODE_TRIANGLE_STRIP: u32 = 5;
 const MODE_TRIANGLE_FAN: u32 = 6;
@@ -113,8 +123,20 @@ fn parse_document(
         name: name.to_string(),
         reason: e.to_string(),
     })?;
-    if let Some(extension) = root.extensions_required.first() {
-        return Err(unsupported(name, format!("required extension {extension}")));
+    let mut warnings = Vec::new();
+    for extension in &root.extensions_required {
+        if NON_GEOMETRY_EXTENSIONS
+            .iter()
+            .any(|prefix| extension.starts_with(prefix))
+        {
+            warnings.push(format!(
+                "ignored required gltf extension {extension} (it does not change geometry)"
+            ));
+        } else {
+            // Compression, quantisation, instancing or unknown: the positions
+            // cannot be read correctly without it.
+            return Err(unsupported(name, format!("required extension {extension}")));
+        }
     }
     let buffers = root
         .buffers
@@ -127,7 +149,10 @@ fn parse_document(
         root: &root,
         buffers,
     };
-    let mut raw = RawMesh::default();
+    let mut raw = RawMesh {
+        warnings,
+        ..RawMesh::default()
+    };
     let mut skipped = 0usize;
     for (mesh_index, transform) in mesh_instances(name, &root, &mut raw.warnings)? {
         let mesh = root
