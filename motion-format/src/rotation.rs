@@ -10,6 +10,8 @@
 
 use glam::{Mat3, Quat, Vec3};
 
+use crate::skeleton::ROTATED_JOINT_COUNT;
+
 /// The rotation that takes the SMPL rest frame (x = body's left, y up,
 /// z = forward) to the internal rest frame (x = body's left, z up,
 /// forward = −y): +90° about x, `(x, y, z) ↦ (x, −z, y)`.
@@ -23,6 +25,19 @@ pub const SMPL_TO_INTERNAL: Quat = Quat::from_xyzw(
     0.0,
     std::f32::consts::FRAC_1_SQRT_2,
 );
+
+/// Our global joint rotation from a global rotation of the SMPL convention
+/// (one acting on SMPL's y-up rest offsets, as OMOMO's and AMASS's global
+/// rotations do): `g_smpl · S⁻¹` with `S =` [`SMPL_TO_INTERNAL`].
+pub fn global_rotation_from_smpl(g_smpl: Quat) -> Quat {
+    g_smpl * SMPL_TO_INTERNAL.inverse()
+}
+
+/// The SMPL-convention global rotation of one of ours: `g · S`, the inverse
+/// of [`global_rotation_from_smpl`].
+pub fn global_rotation_to_smpl(g: Quat) -> Quat {
+    g * SMPL_TO_INTERNAL
+}
 
 /// The rotation from the internal z-up frame to the y-up frame of glTF and of
 /// our BVH files: −90° about x, `(x, y, z) ↦ (x, z, −y)`.
@@ -90,6 +105,32 @@ pub fn quat_from_rotation_6d(d6: [f32; 6]) -> Option<Quat> {
     rotation_6d_to_matrix(d6).map(|m| Quat::from_mat3(&m).normalize())
 }
 
+/// The 22 rotations of one frame as OMOMO's 132-number 6D block
+/// (joint-major, `[72:204]` of the stage-2 vector).
+pub fn frame_to_rotation_6d(
+    rotations: &[Quat; ROTATED_JOINT_COUNT],
+) -> [f32; 6 * ROTATED_JOINT_COUNT] {
+    let mut out = [0.0; 6 * ROTATED_JOINT_COUNT];
+    for (chunk, q) in out.chunks_exact_mut(6).zip(rotations) {
+        chunk.copy_from_slice(&quat_to_rotation_6d(*q));
+    }
+    out
+}
+
+/// The 22 rotations of a 132-number 6D block; `None` if any joint's 6D
+/// vector is degenerate (see [`rotation_6d_to_matrix`]).
+pub fn frame_from_rotation_6d(
+    d6: &[f32; 6 * ROTATED_JOINT_COUNT],
+) -> Option<[Quat; ROTATED_JOINT_COUNT]> {
+    let mut out = [Quat::IDENTITY; ROTATED_JOINT_COUNT];
+    for (q, chunk) in out.iter_mut().zip(d6.chunks_exact(6)) {
+        // chunks_exact(6) yields slices of exactly 6 numbers.
+        let v: [f32; 6] = [chunk[0], chunk[1], chunk[2], chunk[3], chunk[4], chunk[5]];
+        *q = quat_from_rotation_6d(v)?;
+    }
+    Some(out)
+}
+
 /// The axis-angle vector (unit axis × angle in radians, angle in [0, π]) of a
 /// rotation, as SMPL/AMASS `poses` store it.
 pub fn quat_to_axis_angle(q: Quat) -> Vec3 {
@@ -148,6 +189,25 @@ mod tests {
         for (a, b) in d6.iter().zip(expected) {
             assert!((a - b).abs() < 1e-6, "{d6:?}");
         }
+    }
+
+    #[test]
+    fn frame_6d_and_smpl_conventions_roundtrip() {
+        let frame: [Quat; ROTATED_JOINT_COUNT] = std::array::from_fn(|j| {
+            Quat::from_euler(glam::EulerRot::XYZ, 0.1 * j as f32, -0.2, 0.05 * j as f32)
+        });
+        let back = frame_from_rotation_6d(&frame_to_rotation_6d(&frame)).unwrap();
+        assert!(frame.iter().zip(&back).all(|(a, b)| close(*a, *b)));
+        assert!(frame_from_rotation_6d(&[0.0; 132]).is_none());
+        // An upright SMPL body (AMASS root_orient ≈ +90° about x) is our identity.
+        assert!(close(
+            global_rotation_from_smpl(SMPL_TO_INTERNAL),
+            Quat::IDENTITY
+        ));
+        assert!(close(
+            global_rotation_to_smpl(global_rotation_from_smpl(frame[5])),
+            frame[5]
+        ));
     }
 
     #[test]

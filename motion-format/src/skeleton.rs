@@ -10,6 +10,13 @@
 //! the body faces −y**, arms straight out along ±x. A joint rotation of
 //! identity means "as in this rest pose".
 //!
+//! OMOMO's and AMASS's global rotations act on SMPL's y-up rest offsets (an
+//! upright body has a root rotation of +90° about x); convert them with
+//! [`crate::rotation::global_rotation_from_smpl`] before building a
+//! [`crate::HumanMotion`], and rest joint positions of an SMPL(-X) model with
+//! `SMPL_TO_INTERNAL * p` before [`Skeleton::from_joint_positions`]. World
+//! positions need no change: OMOMO's world is z up like ours.
+//!
 //! [`Skeleton::default_body`] is our own set of proportions for an average
 //! adult of 1.70 m (floor to crown); it is not derived from any licensed body
 //! model. Motions may carry any other [`Skeleton`], e.g. one measured with
