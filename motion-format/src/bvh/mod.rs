@@ -1,4 +1,4 @@
-//! BVH (BioVision Hierarchy): a writer for [`HumanMotion`] and a general
+//! BVH (BioVision Hierarchy): a writer for [`HumanMotion`](crate::HumanMotion) and a general
 //! reader ([`read_bvh`] → [`BvhClip`]) for any hierarchy, channel order and
 //! rotation order, with forward kinematics ([`BvhClip::world_positions`]).
 //!

@@ -9,7 +9,7 @@
 //! - Nodes `0..24`: the joints24 skeleton, named as [`crate::JOINT_NAMES`],
 //!   each with its rest offset from the motion's own skeleton as
 //!   `translation` and no rest rotation; `pelvis` is a scene root.
-//! - Node 24, `body`: the skinned mesh of [`body_mesh`], at the scene root
+//! - Node 24, `body`: the skinned body generated in `body_mesh.rs` (capsules around the bones), at the scene root
 //!   with no transform (as the validator requires); `skins[0]` lists the 24
 //!   joint nodes, `skeleton` = `pelvis`, with inverse bind matrices of the
 //!   rest pose.

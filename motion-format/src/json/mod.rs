@@ -1,6 +1,6 @@
 //! The omomo motion JSON file (`"format": "omomo-motion", "version": 1`),
 //! schema `schemas/motion.schema.json`, and its JSON Lines variant
-//! ([`write_jsonl`], [`read_jsonl`], in [`jsonl`](crate::json::jsonl)).
+//! ([`write_jsonl`], [`read_jsonl`], in [`jsonl`]).
 //!
 //! One document holds the frame rate, the skeleton (joint names, parents,
 //! rest offsets), every per-frame channel as one flat number array
