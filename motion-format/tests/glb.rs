@@ -176,6 +176,13 @@ fn validator_accepts_every_variant() {
     let (path, glb) = write(&bare, &dir, "object_without_mesh.glb");
     assert_eq!(glb.json["meshes"].as_array().unwrap().len(), 1);
     files.push(path);
+    // A degenerate skeleton (every joint at the origin) has no body to draw:
+    // the joints are still animated, without mesh or skin.
+    let point = Skeleton::from_joint_positions(&[Vec3::ZERO; 24]);
+    let dot = synthetic::walk(4, 30.0, point).unwrap();
+    let (path, glb) = write(&dot, &dir, "degenerate_skeleton.glb");
+    assert!(glb.json.get("skins").is_none() && glb.json.get("meshes").is_none());
+    files.push(path);
     common::assert_gltf_valid(&files);
 }
 

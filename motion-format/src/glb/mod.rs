@@ -36,11 +36,6 @@ use crate::motion::{HumanMotion, ObjectAnimation};
 use crate::rotation::{make_hemisphere_continuous, rotation_z_up_to_y_up, z_up_to_y_up};
 use crate::skeleton::{JOINT_COUNT, JOINT_NAMES, PARENTS, ROTATED_JOINT_COUNT};
 
-/// Node index of the skinned body mesh.
-const BODY_NODE: usize = JOINT_COUNT;
-/// Node index of the object, when there is one.
-const OBJECT_NODE: usize = JOINT_COUNT + 1;
-
 fn flat_vec3(v: impl IntoIterator<Item = Vec3>) -> Vec<f32> {
     v.into_iter().flat_map(|p| p.to_array()).collect()
 }
@@ -123,8 +118,14 @@ impl Document {
         }
     }
 
-    fn body(&mut self, motion: &HumanMotion) -> Value {
+    /// Adds the skinned body node and returns its skin, or `None` when the
+    /// skeleton is so degenerate (all joints coincident) that no body shape
+    /// can be built.
+    fn body(&mut self, motion: &HumanMotion) -> Option<Value> {
         let mesh = BodyMesh::new(&motion.skeleton);
+        if mesh.positions.is_empty() {
+            return None;
+        }
         let positions: Vec<Vec3> = mesh.positions.iter().map(|&p| z_up_to_y_up(p)).collect();
         let normals: Vec<Vec3> = mesh.normals.iter().map(|&n| z_up_to_y_up(n)).collect();
         let position = self
@@ -157,10 +158,13 @@ impl Document {
             .flat_map(|&p| Mat4::from_translation(-z_up_to_y_up(p)).to_cols_array())
             .collect();
         let ibm = self.buffer.floats(&ibm, 16, None, false);
-        json!({ "name": "joints24", "inverseBindMatrices": ibm, "joints": (0..JOINT_COUNT).collect::<Vec<_>>(), "skeleton": 0 })
+        Some(
+            json!({ "name": "joints24", "inverseBindMatrices": ibm, "joints": (0..JOINT_COUNT).collect::<Vec<_>>(), "skeleton": 0 }),
+        )
     }
 
-    fn object(&mut self, object: &ObjectAnimation, time: usize) {
+    /// Adds the object node and its animation channels; returns its index.
+    fn object(&mut self, object: &ObjectAnimation, time: usize) -> usize {
         let translation = z_up_to_y_up(object.translations[0]);
         let rotation = rotation_z_up_to_y_up(object.rotations[0]).normalize();
         let mut node = json!({
@@ -192,11 +196,13 @@ impl Document {
             }));
             node["mesh"] = json!(self.meshes.len() - 1);
         }
+        let object_node = self.nodes.len();
         self.nodes.push(node);
         let translations = flat_vec3(object.translations.iter().map(|&t| z_up_to_y_up(t)));
-        self.animate(time, OBJECT_NODE, "translation", &translations, 3);
+        self.animate(time, object_node, "translation", &translations, 3);
         let rotations = rotation_samples(object.rotations.iter().copied());
-        self.animate(time, OBJECT_NODE, "rotation", &rotations, 4);
+        self.animate(time, object_node, "rotation", &rotations, 4);
+        object_node
     }
 }
 
@@ -229,14 +235,17 @@ pub fn write_glb(motion: &HumanMotion, out: &mut impl Write) -> Result<(), Motio
         let rotations = rotation_samples(motion.local_rotations.iter().map(|frame| frame[j]));
         doc.animate(time, j, "rotation", &rotations, 4);
     }
-    let mut scene_nodes = vec![0, BODY_NODE];
+    let mut scene_nodes = vec![0];
+    if skin.is_some() {
+        // The body node was pushed right after the joints.
+        scene_nodes.push(JOINT_COUNT);
+    }
     if let Some(object) = &motion.object {
-        doc.object(object, time);
-        scene_nodes.push(OBJECT_NODE);
+        scene_nodes.push(doc.object(object, time));
     }
 
     let bin_len = doc.buffer.bin.len().next_multiple_of(4);
-    let gltf = json!({
+    let mut gltf = json!({
         "asset": {
             "version": "2.0",
             "generator": concat!("omomo motion-format ", env!("CARGO_PKG_VERSION")),
@@ -250,14 +259,19 @@ pub fn write_glb(motion: &HumanMotion, out: &mut impl Write) -> Result<(), Motio
         "scene": 0,
         "scenes": [{ "name": "motion", "nodes": scene_nodes }],
         "nodes": doc.nodes,
-        "meshes": doc.meshes,
-        "materials": doc.materials,
-        "skins": [skin],
         "animations": [{ "name": "motion", "samplers": doc.samplers, "channels": doc.channels }],
         "buffers": [{ "byteLength": bin_len }],
         "bufferViews": doc.buffer.views,
         "accessors": doc.buffer.accessors,
     });
+    // glTF forbids empty top-level arrays, so these appear only when used.
+    if !doc.meshes.is_empty() {
+        gltf["meshes"] = json!(doc.meshes);
+        gltf["materials"] = json!(doc.materials);
+    }
+    if let Some(skin) = skin {
+        gltf["skins"] = json!([skin]);
+    }
     let mut json_chunk = serde_json::to_vec(&gltf).map_err(|e| MotionError::Io {
         context: "writing glb json chunk",
         source: e.into(),
