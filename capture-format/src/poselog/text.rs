@@ -61,7 +61,15 @@ pub(crate) fn split_fields<'a>(line: &'a str, delimiter: Delimiter, out: &mut Ve
     let bytes = line.as_bytes();
     let mut start = 0;
     match delimiter {
-        Delimiter::Comma => out.extend(line.split(',').map(str::trim_ascii)),
+        Delimiter::Comma => {
+            for (i, &b) in bytes.iter().enumerate() {
+                if b == b',' {
+                    out.push(line[start..i].trim_ascii());
+                    start = i + 1;
+                }
+            }
+            out.push(line[start..].trim_ascii());
+        }
         Delimiter::Whitespace => {
             for (i, &b) in bytes.iter().enumerate() {
                 if b == b' ' || b == b'\t' {
