@@ -31,6 +31,7 @@ pub mod poselog;
 pub mod report;
 pub mod resample;
 pub mod track;
+pub mod track_export;
 
 pub use capture::{Capture, CaptureError, CaptureOptions, build_capture, load_capture};
 pub use geometry::RigidPose;
@@ -43,4 +44,5 @@ pub use poselog::{
     parse_pose_log, parse_pose_log_with,
 };
 pub use report::CaptureReport;
+pub use track_export::object_track_to_json;
 pub use track::{CameraFrame, CameraTrack, Intrinsics, SourceWorld, TrackingState};
