@@ -203,10 +203,11 @@ async function canvasPixels(page, frame) {
     const ctx = copy.getContext('2d');
     ctx.drawImage(canvas, 0, 0);
     const { data } = ctx.getImageData(0, 0, copy.width, copy.height);
-    // Pixels of the object's orange material, and a hash-free copy for diffing.
+    // Pixels of the object's orange material (the body is blue-grey, the
+    // floor grey), and every pixel for the diff.
     let orange = 0;
     for (let i = 0; i < data.length; i += 4) {
-      if (data[i] > data[i + 1] + 40 && data[i] > data[i + 2] + 70) orange++;
+      if (data[i] > data[i + 2] + 50 && data[i] >= data[i + 1]) orange++;
     }
     return { width: copy.width, height: copy.height, orange, pixels: Array.from(data) };
   });
@@ -235,6 +236,14 @@ test('upload a capture, watch the job, see the person move the object', { skip, 
   await page.fill('#steps', String(steps));
   await page.fill('#samples', String(samples));
   await page.fill('#seed', '7');
+  // Every progress line the jobs list shows, to check it was live.
+  await page.evaluate(() => {
+    window.progressSeen = [];
+    new MutationObserver(() => {
+      const text = document.querySelector('[data-testid=job-list] li.job .progress-text')?.textContent;
+      if (text && window.progressSeen.at(-1) !== text) window.progressSeen.push(text);
+    }).observe(document.querySelector('[data-testid=job-list]'), { subtree: true, childList: true, characterData: true });
+  });
   await page.click('[data-testid=start-job]');
   const row = page.locator('[data-testid=job-list] li.job').first();
   await row.waitFor();
@@ -249,6 +258,10 @@ test('upload a capture, watch the job, see the person move the object', { skip, 
     await page.screenshot({ path: join(artifacts, '3-job-failed.png'), fullPage: true });
     assert.fail(`the job ended ${finalState}: ${await row.textContent()}`);
   }
+
+  const progressSeen = await page.evaluate(() => window.progressSeen);
+  writeFileSync(join(artifacts, 'progress-lines.txt'), `${progressSeen.join('\n')}\n`);
+  assert.ok(progressSeen.some((line) => /\d+%/.test(line)), `the list showed live progress: ${progressSeen.join(' | ')}`);
 
   // The job started here opens in the viewer by itself.
   await page.waitForFunction(() => Number(document.querySelector('[data-testid=timeline]').max) > 0, null, { timeout: 60_000 });
