@@ -55,6 +55,14 @@ pub enum ContactError {
         /// Its value.
         vertex: [f32; 3],
     },
+    /// The mesh has more vertices than the tree can index.
+    #[error("object mesh has {count} vertices, more than the {max} supported")]
+    TooManyVertices {
+        /// Vertex count of the mesh.
+        count: usize,
+        /// The largest supported count.
+        max: usize,
+    },
     /// The per-frame inputs differ in length.
     #[error("frame counts differ: {poses} object poses, {left} left palms, {right} right palms")]
     LengthMismatch {
@@ -194,6 +202,12 @@ impl ContactSolver {
     pub fn new(rest_vertices: &[Vec3]) -> Result<Self, ContactError> {
         if rest_vertices.is_empty() {
             return Err(ContactError::EmptyMesh);
+        }
+        if rest_vertices.len() > u32::MAX as usize {
+            return Err(ContactError::TooManyVertices {
+                count: rest_vertices.len(),
+                max: u32::MAX as usize,
+            });
         }
         if let Some((index, v)) = rest_vertices
             .iter()

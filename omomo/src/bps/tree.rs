@@ -5,17 +5,22 @@
 //! centimetres) from the object's surface, so the nearest-neighbour ball is
 //! large. A classic k-d tree bounds a node by its split planes only; those
 //! cells extend through the empty space around a surface mesh and the large
-//! ball overlaps hundreds of them (kiddo 5 and scipy's `cKDTree` both spend
-//! 30–45 ms per 1024 queries on a 50k-vertex mesh, see `benches/bps.rs`).
+//! ball overlaps hundreds of them (on the 50k-vertex mesh of `benches/bps.rs`
+//! kiddo 5's `ImmutableKdTree` took ~30 ms and scipy's `cKDTree` ~45 ms per
+//! 1024 queries, against ~5 ms here, all on the same loaded machine).
 //! Tight boxes hug the surface patch of each leaf, so pruning by the distance
 //! to the box works at any query distance. Queries can also start from a
 //! known candidate (the previous frame's answer), which bounds the search
 //! from the first node on.
+//!
+//! Leaves are large (128 points) because scanning a leaf is a vectorised
+//! loop over coordinate arrays while visiting a node is a dependent,
+//! branchy load; 64–256 measured alike, 8–32 about 1.5× slower.
 
 use glam::Vec3;
 
-/// Points per leaf.
-const LEAF_SIZE: usize = 16;
+/// Most points per leaf (see the module docs for the choice).
+const LEAF_SIZE: usize = 128;
 
 /// One node: its tight box and either two children or a range of points.
 #[derive(Debug, Clone, Copy)]
@@ -155,28 +160,43 @@ impl NearestTree {
 }
 
 impl NearestTree {
-    /// Updates `best` with the points `start..end` (one leaf, at most
-    /// `LEAF_SIZE`). Distances first (vectorised), the index only when the
-    /// leaf improves on `best`, which is rare once the search is warm.
+    /// Updates `best` with the points `start..end` (one leaf). Distances and
+    /// their minimum first, in independent lanes so that the loop
+    /// vectorises; the index only when the leaf improves on `best`, which is
+    /// rare once the search is warm.
     #[inline]
     fn scan_leaf(&self, start: usize, end: usize, query: Vec3, best: &mut Nearest) {
-        let mut d2 = [f32::INFINITY; LEAF_SIZE];
-        let n = end - start;
+        const LANES: usize = 8;
         let (xs, ys, zs) = (
             &self.xs[start..end],
             &self.ys[start..end],
             &self.zs[start..end],
         );
-        for k in 0..n.min(LEAF_SIZE) {
-            let dx = xs[k] - query.x;
-            let dy = ys[k] - query.y;
-            let dz = zs[k] - query.z;
-            d2[k] = dx * dx + dy * dy + dz * dz;
+        let d2 = |x: f32, y: f32, z: f32| {
+            let (dx, dy, dz) = (x - query.x, y - query.y, z - query.z);
+            dx * dx + dy * dy + dz * dz
+        };
+        let (x8, x_rest) = xs.as_chunks::<LANES>();
+        let (y8, y_rest) = ys.as_chunks::<LANES>();
+        let (z8, z_rest) = zs.as_chunks::<LANES>();
+        let mut lanes = [f32::INFINITY; LANES];
+        for ((x, y), z) in x8.iter().zip(y8).zip(z8) {
+            for i in 0..LANES {
+                let d = d2(x[i], y[i], z[i]);
+                lanes[i] = if d < lanes[i] { d } else { lanes[i] };
+            }
         }
-        let leaf_min = d2.iter().copied().fold(f32::INFINITY, f32::min);
+        for ((x, y), z) in x_rest.iter().zip(y_rest).zip(z_rest) {
+            let d = d2(*x, *y, *z);
+            lanes[0] = if d < lanes[0] { d } else { lanes[0] };
+        }
+        let leaf_min = lanes.iter().copied().fold(f32::INFINITY, f32::min);
         if leaf_min < best.distance_squared {
-            // `leaf_min` is one of the first `n` entries (the rest are +inf).
-            let k = d2.iter().position(|d| *d == leaf_min).unwrap_or(0);
+            // The first point at that distance (the same arithmetic, so it
+            // compares equal).
+            let k = (0..xs.len())
+                .find(|k| d2(xs[*k], ys[*k], zs[*k]) == leaf_min)
+                .unwrap_or(0);
             *best = Nearest {
                 index: self.indices[start + k],
                 distance_squared: leaf_min,
