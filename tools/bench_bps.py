@@ -50,12 +50,16 @@ def pose(k):
 
 
 def best_of(runs, f):
+    """Best wall time (ms), mean CPU time of the process per run (ms; on a
+    shared machine it depends much less on the load), last output."""
     best = float("inf")
+    c0 = time.process_time()
     for _ in range(runs):
         t0 = time.perf_counter()
         out = f()
         best = min(best, time.perf_counter() - t0)
-    return best * 1e3, out
+    cpu = (time.process_time() - c0) / runs
+    return best * 1e3, cpu * 1e3, out
 
 
 def main():
@@ -83,14 +87,14 @@ def main():
             out.append(centred[idx] @ rot.T - basis)
         return out
 
-    ms_a, a = best_of(3, per_frame_trees)
-    ms_b, b = best_of(3, one_tree)
+    ms_a, cpu_a, a = best_of(3, per_frame_trees)
+    ms_b, cpu_b, b = best_of(3, one_tree)
     err = max(np.abs(np.linalg.norm(x, axis=1) - np.linalg.norm(y, axis=1)).max() for x, y in zip(a, b))
     print(f"scipy {__import__('scipy').__version__} cKDTree, {len(verts)} vertices, {len(basis)} points, {FRAMES} frames, workers=-1 ({os.cpu_count()} cpus)")
-    print("| method                     | total ms | ms/frame |")
-    print("|----------------------------|----------|----------|")
-    print(f"| tree per frame (reference) | {ms_a:8.1f} | {ms_a / FRAMES:8.3f} |")
-    print(f"| one tree, rotated queries  | {ms_b:8.1f} | {ms_b / FRAMES:8.3f} |")
+    print("| method                     | wall ms | ms/frame | CPU ms (all threads) |")
+    print("|----------------------------|---------|----------|----------------------|")
+    print(f"| tree per frame (reference) | {ms_a:7.1f} | {ms_a / FRAMES:8.3f} | {cpu_a:20.0f} |")
+    print(f"| one tree, rotated queries  | {ms_b:7.1f} | {ms_b / FRAMES:8.3f} | {cpu_b:20.0f} |")
     print(f"max |distance| difference between the two: {err:.2e} m")
 
 
