@@ -44,5 +44,5 @@ pub use poselog::{
     parse_pose_log, parse_pose_log_with,
 };
 pub use report::CaptureReport;
-pub use track_export::object_track_to_json;
 pub use track::{CameraFrame, CameraTrack, Intrinsics, SourceWorld, TrackingState};
+pub use track_export::object_track_to_json;

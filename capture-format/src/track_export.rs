@@ -35,11 +35,15 @@ pub fn object_track_to_json(track: &ObjectTrack) -> String {
         .segments
         .iter()
         .flat_map(|segment| {
-            segment.poses.iter().enumerate().map(move |(i, pose)| FrameV1 {
-                timestamp: segment.start_time_s + i as f64 / track.fps,
-                position: pose.translation.to_array(),
-                orientation: pose.rotation.to_array(),
-            })
+            segment
+                .poses
+                .iter()
+                .enumerate()
+                .map(move |(i, pose)| FrameV1 {
+                    timestamp: segment.start_time_s + i as f64 / track.fps,
+                    position: pose.translation.to_array(),
+                    orientation: pose.rotation.to_array(),
+                })
         })
         .collect();
     let file = TrackFileV1 {
@@ -84,9 +88,8 @@ mod tests {
             }],
         };
         let json = object_track_to_json(&track);
-        let input =
-            InputFiles::from_bytes("track.json", json.into_bytes(), &ZipLimits::default())
-                .expect("one json file");
+        let input = InputFiles::from_bytes("track.json", json.into_bytes(), &ZipLimits::default())
+            .expect("one json file");
         let parsed = parse_pose_log(&input, None).expect("our own file parses");
         assert_eq!(parsed.kind, PoseKind::Object);
         assert_eq!(parsed.track.frames.len(), poses.len());

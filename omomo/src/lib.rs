@@ -13,9 +13,15 @@
 //! model bundle at a path it is given.
 
 pub mod bps;
+pub mod bundle;
 pub mod canon;
 pub mod contact;
-pub mod normalize;
-pub mod rng;
-pub mod windows;
 pub mod data;
+pub mod denoiser;
+pub mod import;
+pub mod normalize;
+pub mod pipeline;
+pub mod rng;
+pub mod sampler;
+pub mod schedule;
+pub mod windows;

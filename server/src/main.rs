@@ -7,7 +7,11 @@ mod cli;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "omomo", version, about = "Object motion in, full-body human motion out")]
+#[command(
+    name = "omomo",
+    version,
+    about = "Object motion in, full-body human motion out"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -23,7 +23,10 @@ fn inspect_json(args: &[&std::ffi::OsStr]) -> Value {
 #[test]
 fn every_real_sample_is_detected_and_reported() {
     let cases = [
-        ("arkit-data-logger/ARKit_camera_pose_LARR_letters.txt", "arkit-data-logger"),
+        (
+            "arkit-data-logger/ARKit_camera_pose_LARR_letters.txt",
+            "arkit-data-logger",
+        ),
         ("ios_logger/ARposes.txt", "ios-logger"),
         ("stray/odometry_srivabhi22_first40.csv", "stray-scanner"),
         ("stray/odometry_husseinhhameed.csv", "stray-scanner"),
@@ -36,7 +39,14 @@ fn every_real_sample_is_detected_and_reported() {
         };
         let report = inspect_json(&[path.as_os_str()]);
         assert_eq!(report["format"], format, "{relative}: {report}");
-        for key in ["frames", "duration_s", "rate_hz", "gaps", "segments", "warnings"] {
+        for key in [
+            "frames",
+            "duration_s",
+            "rate_hz",
+            "gaps",
+            "segments",
+            "warnings",
+        ] {
             assert!(report.get(key).is_some(), "{relative}: missing `{key}`");
         }
         let kept = report["frames"]["kept"].as_u64().unwrap_or(0);
@@ -45,9 +55,9 @@ fn every_real_sample_is_detected_and_reported() {
         // No offset was given: the report must say so loudly.
         let warnings = report["warnings"].as_array().expect("warnings array");
         assert!(
-            warnings
-                .iter()
-                .any(|w| w.as_str().is_some_and(|w| w.starts_with("NO RIG OFFSET GIVEN"))),
+            warnings.iter().any(|w| w
+                .as_str()
+                .is_some_and(|w| w.starts_with("NO RIG OFFSET GIVEN"))),
             "{relative}: {warnings:?}"
         );
     }
@@ -81,7 +91,10 @@ fn track_out_writes_a_z_up_track_with_the_box_resting_on_the_floor() {
     assert_eq!(track["kind"], "object");
     assert_eq!(track["world"], "zup");
     let frames = track["frames"].as_array().expect("frames");
-    assert_eq!(frames.len() as u64, report["frames"]["output"].as_u64().unwrap());
+    assert_eq!(
+        frames.len() as u64,
+        report["frames"]["output"].as_u64().unwrap()
+    );
     // 30 fps spacing.
     let t0 = frames[0]["timestamp"].as_f64().unwrap();
     let t1 = frames[1]["timestamp"].as_f64().unwrap();
@@ -98,8 +111,11 @@ fn garbage_input_fails_with_a_specific_message_and_no_panic() {
     let dir = std::env::temp_dir().join(format!("omomo-inspect-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let path = dir.join("odometry.csv");
-    std::fs::write(&path, "timestamp, frame, x, y, z, qx, qy, qz, qw\n1.0, 0, a, b, c, 0, 0, 0, 1\n")
-        .expect("write");
+    std::fs::write(
+        &path,
+        "timestamp, frame, x, y, z, qx, qy, qz, qw\n1.0, 0, a, b, c, 0, 0, 0, 1\n",
+    )
+    .expect("write");
     let output = Command::new(omomo_binary())
         .arg("inspect")
         .arg(&path)

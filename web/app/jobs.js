@@ -9,7 +9,13 @@ import { STATE_LABELS, explainProblem, formatClock, progressText } from './words
 
 const PAGE_SIZE = 20;
 
-/** "ddim, 50 steps · 2 samples · seed 7 · contacts locked" */
+const CONTACT_TEXT = {
+  hysteresis: 'hands attach and release',
+  reference: 'hands attach at first touch',
+  off: 'hands free',
+};
+
+/** "DDIM, 50 steps · 2 samples · seed 7 · hands attach and release" */
 export function parametersText(parameters) {
   if (!parameters) return '';
   const p = parameters;
@@ -17,7 +23,7 @@ export function parametersText(parameters) {
     p.sampler === 'ddim' ? `DDIM, ${p.steps} steps` : `DDPM, ${p.steps} steps`,
     p.samples === 1 ? '1 sample' : `${p.samples} samples`,
     `seed ${p.seed}`,
-    p.contact_mode === 'lock' ? 'hands locked to the object' : 'hands free',
+    CONTACT_TEXT[p.contact_mode] ?? `contacts ${p.contact_mode}`,
   ];
   return parts.join(' · ');
 }

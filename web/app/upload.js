@@ -10,6 +10,9 @@ import { explainProblem, formatBytes } from './words.js';
 
 const SLOTS = ['pose_log', 'mesh', 'offset'];
 
+/** The API's `contact_mode` values; the first is the default. */
+const CONTACT_MODES = ['hysteresis', 'reference', 'off'];
+
 /**
  * The job request from the form's values: `values` maps field names to
  * strings (checkbox groups to arrays), as read from the form.
@@ -19,7 +22,7 @@ export function jobRequest(captureId, values) {
     capture_id: captureId,
     sampler: values.sampler === 'ddpm' ? 'ddpm' : 'ddim',
     samples: Number.parseInt(values.samples, 10),
-    contact_mode: values.contact_mode === 'off' ? 'off' : 'lock',
+    contact_mode: CONTACT_MODES.includes(values.contact_mode) ? values.contact_mode : 'hysteresis',
     formats: values.formats,
   };
   if (request.sampler === 'ddim') request.steps = Number.parseInt(values.steps, 10);

@@ -192,6 +192,19 @@ async function uploadAndCheck(page) {
   return reportText;
 }
 
+/**
+ * Runs `body(page)`; on failure saves a full-page screenshot as
+ * `failed-NAME.png` before passing the error on.
+ */
+async function withFailureShot(page, name, body) {
+  try {
+    await body();
+  } catch (err) {
+    await page.screenshot({ path: join(artifacts, `failed-${name}.png`), fullPage: true }).catch(() => {});
+    throw err;
+  }
+}
+
 /** Pixels of the viewer canvas for the frame on the timeline now. */
 async function canvasPixels(page, frame) {
   await page.waitForFunction((f) => document.querySelector('[data-testid=viewer-canvas]')?.dataset.frame === String(f), frame);
@@ -224,6 +237,7 @@ async function setFrame(page, frame) {
 test('upload a capture, watch the job, see the person move the object', { skip, timeout: jobTimeoutMs + 300_000 }, async () => {
   const { base } = await server('dev', ['--dev']);
   const { page, consoleErrors } = await openBrowser('dev');
+  await withFailureShot(page, 'dev', async () => {
   await page.goto(base);
   await page.waitForSelector('body[data-ready=true]');
 
@@ -308,6 +322,7 @@ test('upload a capture, watch the job, see the person move the object', { skip, 
   }
   await page.screenshot({ path: join(artifacts, '6-finished.png'), fullPage: true });
   assert.deepEqual(consoleErrors, [], 'the page logged no console error');
+  });
 });
 
 test('with auth: the token is asked for once and kept; a queued job shows its place and cancels', { skip, timeout: 180_000 }, async () => {
@@ -317,6 +332,7 @@ test('with auth: the token is asked for once and kept; a queued job shows its pl
   assert.ok(token.length > 16, 'omomo token create printed a token');
   const { base } = await server('auth', ['--workers', '0']);
   const { page, consoleErrors } = await openBrowser('auth');
+  await withFailureShot(page, 'auth', async () => {
   await page.goto(base);
   await page.waitForSelector('body[data-ready=true]');
   await page.waitForSelector('#auth:not([hidden])');
@@ -357,4 +373,5 @@ test('with auth: the token is asked for once and kept; a queued job shows its pl
   assert.equal(await row.locator('.badge').textContent(), 'Canceled');
   await page.screenshot({ path: join(artifacts, '8-auth-canceled.png'), fullPage: true });
   assert.deepEqual(consoleErrors, [], 'the page logged no console error after the token was entered');
+  });
 });

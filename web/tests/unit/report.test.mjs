@@ -67,14 +67,16 @@ test('format names for people, unknown names as they are', () => {
 
 test('the job request carries the form values with the API’s field names', () => {
   assert.deepEqual(
-    jobRequest('cap_01', { sampler: 'ddim', steps: '2', samples: '3', seed: ' 7 ', contact_mode: 'lock', formats: ['glb', 'json'], segment: '1' }),
-    { capture_id: 'cap_01', sampler: 'ddim', steps: 2, samples: 3, seed: 7, contact_mode: 'lock', formats: ['glb', 'json'], segment: 1 },
+    jobRequest('cap_01', { sampler: 'ddim', steps: '2', samples: '3', seed: ' 7 ', contact_mode: 'reference', formats: ['glb', 'json'], segment: '1' }),
+    { capture_id: 'cap_01', sampler: 'ddim', steps: 2, samples: 3, seed: 7, contact_mode: 'reference', formats: ['glb', 'json'], segment: 1 },
   );
   // DDPM ignores steps; an empty seed lets the server pick one.
   assert.deepEqual(
     jobRequest('cap_01', { sampler: 'ddpm', steps: '50', samples: '1', seed: '', contact_mode: 'off', formats: ['npz'] }),
     { capture_id: 'cap_01', sampler: 'ddpm', samples: 1, contact_mode: 'off', formats: ['npz'] },
   );
+  // An unknown mode falls back on the default.
+  assert.equal(jobRequest('c', { sampler: 'ddim', steps: '5', samples: '1', contact_mode: 'lock', formats: [] }).contact_mode, 'hysteresis');
 });
 
 test('capture options leave out what is detected', () => {
@@ -95,7 +97,7 @@ test('samples, outputs and contacts of a finished job', () => {
 
 test('job parameters in one line', () => {
   assert.equal(
-    parametersText({ sampler: 'ddim', steps: 50, samples: 2, seed: 7, contact_mode: 'lock', formats: [] }),
-    'DDIM, 50 steps · 2 samples · seed 7 · hands locked to the object',
+    parametersText({ sampler: 'ddim', steps: 50, samples: 2, seed: 7, contact_mode: 'hysteresis', formats: [] }),
+    'DDIM, 50 steps · 2 samples · seed 7 · hands attach and release',
   );
 });
