@@ -137,7 +137,10 @@ fn layer_breakdown(device: &Device) -> Vec<(String, f64)> {
         black_box(fc.forward(heads.clone()).into_data());
     });
     add("FFN: 2 x Linear 512->512 + ReLU", &mut || {
-        black_box(ffn.forward(ffn.forward(x.clone()).relu()).into_data());
+        black_box(
+            ffn.forward(burn::tensor::activation::relu(ffn.forward(x.clone())))
+                .into_data(),
+        );
     });
     add("2 x (residual add + LayerNorm)", &mut || {
         for _ in 0..2 {

@@ -21,6 +21,12 @@ struct Cli {
 enum Command {
     /// Parse a capture (pose log, optional mesh and rig offset) and print its report.
     Inspect(cli::inspect::Args),
+    /// Run the capture server (HTTP API, job queue, model).
+    Serve(cli::serve::Args),
+    /// Synthesize motion for a capture offline and write it to a file.
+    Synth(cli::synth::Args),
+    /// Manage API tokens.
+    Token(cli::token::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -34,6 +40,9 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Inspect(args) => cli::inspect::run(args),
+        Command::Serve(args) => cli::serve::run(args),
+        Command::Synth(args) => cli::synth::run(args),
+        Command::Token(args) => cli::token::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

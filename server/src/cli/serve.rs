@@ -1,0 +1,107 @@
+//! `omomo serve [--addr 127.0.0.1:8080] [--data-dir ./omomo-data] [--dev]
+//! [--workers N] [--config omomo.toml] [--model-dir DIR]`: the capture
+//! server. Configuration layers, later winning: built-in defaults, the TOML
+//! file, `OMOMO_*` variables, flags.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::Context;
+use server::synthesis::OmomoRunner;
+use server::{Server, ServerConfig};
+
+/// Flags of `omomo serve`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Address to listen on (port 0 picks a free port).
+    #[arg(long)]
+    addr: Option<SocketAddr>,
+    /// Directory of the database and stored files (created if missing).
+    #[arg(long)]
+    data_dir: Option<PathBuf>,
+    /// Allow requests without a token (loopback addresses only).
+    #[arg(long)]
+    dev: bool,
+    /// Jobs run at the same time (0: accept jobs, run none).
+    #[arg(long)]
+    workers: Option<usize>,
+    /// TOML configuration file (keys as in `ServerConfig`).
+    #[arg(long, env = "OMOMO_CONFIG")]
+    config: Option<PathBuf>,
+    /// Model bundle served as model `default`.
+    #[arg(long)]
+    model_dir: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let file = match &args.config {
+        Some(path) => Some((
+            path.clone(),
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?,
+        )),
+        None => None,
+    };
+    let mut config = ServerConfig::from_layers(file, std::env::vars())?;
+    if let Some(addr) = args.addr {
+        config.addr = addr;
+    }
+    if let Some(dir) = args.data_dir {
+        config.data_dir = dir;
+    }
+    config.dev |= args.dev;
+    if let Some(workers) = args.workers {
+        config.workers = workers;
+    }
+    match args.model_dir {
+        Some(dir) => config.model_dir = dir,
+        None if config.model_dir == ServerConfig::default().model_dir => {
+            config.model_dir = super::default_model_dir(&config.model_dir);
+        }
+        None => {}
+    }
+    config.validate()?;
+    if config.dev {
+        tracing::warn!(
+            "DEVELOPMENT MODE: requests WITHOUT A TOKEN are accepted as tenant 'dev' on {}. \
+             Never use --dev on a shared machine.",
+            config.addr
+        );
+    }
+    let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    runtime.block_on(async move {
+        let runner = Arc::new(OmomoRunner::new(&config.model_dir));
+        let listener = tokio::net::TcpListener::bind(config.addr)
+            .await
+            .with_context(|| format!("binding {}", config.addr))?;
+        let addr = listener.local_addr()?;
+        let server = Server::start(config, runner).await?;
+        // Tests and scripts read this line to find the port.
+        println!("omomo listening on http://{addr}");
+        tracing::info!(%addr, "serving");
+        server.serve(listener, shutdown_signal()).await?;
+        anyhow::Ok(())
+    })
+}
+
+async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let terminate = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let terminate = std::future::pending::<()>();
+    tokio::select! {
+        _ = ctrl_c => {}
+        _ = terminate => {}
+    }
+    tracing::info!("shutdown requested");
+}

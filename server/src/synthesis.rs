@@ -1,0 +1,245 @@
+//! [`OmomoRunner`]: the production [`JobRunner`] — the OMOMO two-stage
+//! pipeline on a model bundle, then the `motion-format` writers for every
+//! requested file.
+//!
+//! The bundle is loaded once and shared by all runs. When it cannot be
+//! loaded (missing directory, bad weights) the server still starts:
+//! `/readyz` says why, submits answer 503 `model_unavailable`, and loading
+//! is tried again at most every [`RELOAD_EVERY`].
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use burn::prelude::Device;
+use motion_format::HumanMotion;
+use omomo::bundle::ModelBundle;
+use omomo::contact::ContactMode;
+use omomo::pipeline::{PipelineError, Progress, Stage, SynthesisOptions, synthesize};
+use omomo::sampler::SamplerKind;
+
+use crate::api::{ContactModeName, OutputFormat, SamplerName};
+use crate::jobs::runner::{
+    JobRunner, ModelInfo, ModelLookup, RunError, RunInput, RunOutput, RunProgress,
+};
+
+/// The model name the shipped bundle is served under.
+pub const DEFAULT_MODEL: &str = "default";
+
+/// Least time between two attempts to load a bundle that failed.
+pub const RELOAD_EVERY: Duration = Duration::from_secs(10);
+
+enum Bundle {
+    Loaded(Arc<ModelBundle>),
+    Failed { message: String, at: Instant },
+}
+
+/// Runs jobs with the OMOMO pipeline on one model bundle.
+pub struct OmomoRunner {
+    model_dir: PathBuf,
+    device: Device,
+    bundle: Mutex<Bundle>,
+}
+
+impl OmomoRunner {
+    /// A runner for the bundle in `model_dir` on the CPU (`flex`) device;
+    /// loads it now.
+    pub fn new(model_dir: &Path) -> Self {
+        Self::with_device(model_dir, Device::flex())
+    }
+
+    /// A runner for the bundle in `model_dir` on `device`; loads it now.
+    pub fn with_device(model_dir: &Path, device: Device) -> Self {
+        let bundle = Mutex::new(load(model_dir, &device));
+        if let Bundle::Failed { message, .. } = &*bundle.lock().unwrap_or_else(|p| p.into_inner()) {
+            tracing::warn!(model_dir = %model_dir.display(), %message, "model bundle not loaded");
+        }
+        Self {
+            model_dir: model_dir.to_path_buf(),
+            device,
+            bundle,
+        }
+    }
+
+    fn bundle(&self) -> Result<Arc<ModelBundle>, String> {
+        let mut slot = self.bundle.lock().unwrap_or_else(|p| p.into_inner());
+        if let Bundle::Failed { at, .. } = &*slot
+            && at.elapsed() >= RELOAD_EVERY
+        {
+            *slot = load(&self.model_dir, &self.device);
+        }
+        match &*slot {
+            Bundle::Loaded(bundle) => Ok(bundle.clone()),
+            Bundle::Failed { message, .. } => Err(message.clone()),
+        }
+    }
+}
+
+fn load(dir: &Path, device: &Device) -> Bundle {
+    match ModelBundle::load(dir, device) {
+        Ok(bundle) => Bundle::Loaded(Arc::new(bundle)),
+        Err(e) => Bundle::Failed {
+            message: e.to_string(),
+            at: Instant::now(),
+        },
+    }
+}
+
+impl JobRunner for OmomoRunner {
+    fn model(&self, name: &str) -> Result<ModelInfo, ModelLookup> {
+        if name != DEFAULT_MODEL {
+            return Err(ModelLookup::Unknown);
+        }
+        let bundle = self.bundle().map_err(ModelLookup::Unavailable)?;
+        let (default_sampler, default_ddim_steps) = match bundle.sampler.kind {
+            SamplerKind::Ddpm => (SamplerName::Ddpm, 50),
+            SamplerKind::Ddim { steps } => (SamplerName::Ddim, steps as u32),
+        };
+        Ok(ModelInfo {
+            schedule_steps: bundle.schedule.steps() as u32,
+            default_sampler,
+            default_ddim_steps,
+        })
+    }
+
+    fn readiness(&self) -> Vec<Result<String, String>> {
+        vec![match self.bundle() {
+            Ok(bundle) => Ok(format!("model {DEFAULT_MODEL}: {} loaded", bundle.id)),
+            Err(message) => Err(format!(
+                "model {DEFAULT_MODEL}: {} does not load: {message}",
+                self.model_dir.display()
+            )),
+        }]
+    }
+
+    fn run(
+        &self,
+        input: RunInput<'_>,
+        progress: &mut dyn FnMut(RunProgress),
+        stop: &AtomicBool,
+    ) -> Result<Vec<RunOutput>, RunError> {
+        let bundle = self.bundle().map_err(|message| RunError::Transient {
+            code: "model_unavailable",
+            message,
+        })?;
+        let spec = input.spec;
+        let options = SynthesisOptions {
+            sampler: match spec.sampler {
+                SamplerName::Ddpm => SamplerKind::Ddpm,
+                SamplerName::Ddim => SamplerKind::Ddim {
+                    steps: spec.steps as usize,
+                },
+            },
+            samples: spec.samples as usize,
+            seed: spec.seed,
+            contact_mode: match spec.contact_mode {
+                ContactModeName::Hysteresis => ContactMode::default(),
+                ContactModeName::Reference => ContactMode::Reference,
+                ContactModeName::Off => ContactMode::Off,
+            },
+            segment: spec.segment.map(|s| s as usize),
+        };
+        let mut on_progress = |p: Progress| progress(run_progress(&p));
+        let motions = synthesize(
+            &bundle,
+            &self.device,
+            input.track,
+            input.mesh,
+            &options,
+            &mut on_progress,
+            stop,
+        )
+        .map_err(pipeline_error)?;
+        let files = motions.len() * spec.formats.len();
+        let mut outputs = Vec::with_capacity(files);
+        for (sample, motion) in motions.iter().enumerate() {
+            for &format in &spec.formats {
+                progress(RunProgress {
+                    stage: "writing",
+                    window: 0,
+                    windows: 1,
+                    step: outputs.len() as u32,
+                    steps: files as u32,
+                    fraction: 1.0,
+                });
+                outputs.push(RunOutput {
+                    sample: sample as u32,
+                    format,
+                    bytes: write(motion, format)?,
+                });
+            }
+        }
+        Ok(outputs)
+    }
+}
+
+fn write(motion: &HumanMotion, format: OutputFormat) -> Result<Vec<u8>, RunError> {
+    let mut bytes = Vec::new();
+    let result = match format {
+        OutputFormat::Json => motion_format::write_json(motion, &mut bytes),
+        OutputFormat::Glb => motion_format::write_glb(motion, &mut bytes),
+        OutputFormat::Bvh => motion_format::write_bvh(motion, &mut bytes),
+        OutputFormat::Npz => motion_format::write_npz(motion, &mut bytes),
+    };
+    result.map_err(|e| RunError::Permanent {
+        code: "export_failed",
+        message: format!("writing {}: {e}", format.ext()),
+    })?;
+    Ok(bytes)
+}
+
+fn pipeline_error(err: PipelineError) -> RunError {
+    let message = err.to_string();
+    match err {
+        PipelineError::Canceled => RunError::Stopped,
+        PipelineError::NoSegment { .. } => RunError::Permanent {
+            code: "invalid_segment",
+            message,
+        },
+        PipelineError::Window(_) => RunError::Permanent {
+            code: "capture_too_short",
+            message,
+        },
+        PipelineError::Bundle { .. } => RunError::Permanent {
+            code: "model_mismatch",
+            message,
+        },
+        _ => RunError::Permanent {
+            code: "synthesis_failed",
+            message,
+        },
+    }
+}
+
+/// A pipeline progress report as the job's progress: stage name and the
+/// overall fraction done. Stage weights: the two samplers do nearly all the
+/// work; BPS, contact and stitching are quick.
+pub fn run_progress(p: &Progress) -> RunProgress {
+    let (name, before, weight) = match p.stage {
+        Stage::Bps => ("bps", 0.0, 0.02),
+        Stage::Stage1 => ("hands", 0.02, 0.47),
+        Stage::Contact => ("contact", 0.49, 0.02),
+        Stage::Stage2 => ("body", 0.51, 0.47),
+        Stage::Stitch => ("stitch", 0.98, 0.02),
+    };
+    let windows = p.windows.max(1) as f64;
+    let within = if p.steps == 0 {
+        0.0
+    } else {
+        p.step as f64 / p.steps as f64
+    };
+    let fraction = if matches!(p.stage, Stage::Stitch) {
+        before + weight * within
+    } else {
+        (p.window as f64 + before + weight * within) / windows
+    };
+    RunProgress {
+        stage: name,
+        window: p.window as u32,
+        windows: p.windows as u32,
+        step: p.step as u32,
+        steps: p.steps as u32,
+        fraction: fraction.min(1.0),
+    }
+}
