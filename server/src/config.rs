@@ -29,6 +29,9 @@ pub struct ServerConfig {
     pub workers: usize,
     /// Directory of the model bundle served as model `default`.
     pub model_dir: PathBuf,
+    /// The web app's directory (`web/`, holding `app/index.html`), served
+    /// at `/`; `None` serves the API only.
+    pub web_dir: Option<PathBuf>,
     /// Size, duration and rate caps.
     pub limits: LimitsConfig,
     /// Job queue behaviour.
@@ -43,6 +46,7 @@ impl Default for ServerConfig {
             dev: false,
             workers: 1,
             model_dir: PathBuf::from("models/default"),
+            web_dir: None,
             limits: LimitsConfig::default(),
             queue: QueueConfig::default(),
         }

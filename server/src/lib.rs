@@ -15,6 +15,7 @@
 //! - [`db`] (SQLite, one file), [`store`] (object_store), [`auth`] (bearer
 //!   tokens → tenants), [`metrics`] (Prometheus text), [`error`] (one
 //!   [`AppError`], RFC 7807 responses), [`api`] (wire types).
+//! - [`web`]: the browser app's static files at `/` (when configured).
 //! - [`server`]: [`Server::start`] wires it all from a [`ServerConfig`].
 //!
 //! ```no_run
@@ -45,6 +46,7 @@ pub mod routes;
 pub mod server;
 pub mod store;
 pub mod synthesis;
+pub mod web;
 
 pub use config::ServerConfig;
 pub use error::AppError;

@@ -23,6 +23,14 @@ enum Command {
     Inspect(cli::inspect::Args),
     /// Run the capture server (HTTP API, job queue, model).
     Serve(cli::serve::Args),
+    /// Generate the procedural interaction dataset for training and evaluation.
+    Data(cli::data::Args),
+    /// Train one stage of a model on a dataset (CPU, resumable).
+    Train(cli::train::Args),
+    /// Score a model on the paper's metrics against baselines.
+    Eval(cli::eval::Args),
+    /// Convert the official OMOMO checkpoints into a model bundle.
+    Import(cli::import::Args),
     /// Synthesize motion for a capture offline and write it to a file.
     Synth(cli::synth::Args),
     /// Manage API tokens.
@@ -42,6 +50,10 @@ fn main() -> std::process::ExitCode {
         Command::Inspect(args) => cli::inspect::run(args),
         Command::Serve(args) => cli::serve::run(args),
         Command::Synth(args) => cli::synth::run(args),
+        Command::Data(args) => cli::data::run(args),
+        Command::Train(args) => cli::train::run(args),
+        Command::Eval(args) => cli::eval::run(args),
+        Command::Import(args) => cli::import::run(args),
         Command::Token(args) => cli::token::run(args),
     };
     match result {

@@ -174,13 +174,12 @@ impl Server {
         if interrupted > 0 {
             tracing::info!(interrupted, "shutdown: running jobs go back to the queue");
         }
-        if let Some(worker) = self.worker.take() {
-            if tokio::time::timeout(Duration::from_secs(30), worker)
+        if let Some(worker) = self.worker.take()
+            && tokio::time::timeout(Duration::from_secs(30), worker)
                 .await
                 .is_err()
-            {
-                tracing::warn!("shutdown: the job worker did not stop within 30 s");
-            }
+        {
+            tracing::warn!("shutdown: the job worker did not stop within 30 s");
         }
         self.state.db.close().await;
     }

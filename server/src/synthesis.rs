@@ -214,7 +214,9 @@ fn pipeline_error(err: PipelineError) -> RunError {
 
 /// A pipeline progress report as the job's progress: stage name and the
 /// overall fraction done. Stage weights: the two samplers do nearly all the
-/// work; BPS, contact and stitching are quick.
+/// work; BPS, contact and stitching are quick. Stitching is reported on the
+/// last window, so it takes the last 2 % of that window's share and the
+/// fraction never goes back.
 pub fn run_progress(p: &Progress) -> RunProgress {
     let (name, before, weight) = match p.stage {
         Stage::Bps => ("bps", 0.0, 0.02),
@@ -229,11 +231,7 @@ pub fn run_progress(p: &Progress) -> RunProgress {
     } else {
         p.step as f64 / p.steps as f64
     };
-    let fraction = if matches!(p.stage, Stage::Stitch) {
-        before + weight * within
-    } else {
-        (p.window as f64 + before + weight * within) / windows
-    };
+    let fraction = (p.window as f64 + before + weight * within) / windows;
     RunProgress {
         stage: name,
         window: p.window as u32,
@@ -241,5 +239,59 @@ pub fn run_progress(p: &Progress) -> RunProgress {
         step: p.step as u32,
         steps: p.steps as u32,
         fraction: fraction.min(1.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The reports of a whole pipeline run, in the order `synthesize` makes
+    /// them: per window BPS, hands, contact, body; then stitching on the
+    /// last window.
+    fn pipeline_reports(windows: usize, steps: usize) -> Vec<Progress> {
+        let mut reports = Vec::new();
+        let mut push = |stage, window, step, steps| {
+            reports.push(Progress {
+                stage,
+                window,
+                windows,
+                step,
+                steps,
+            })
+        };
+        for w in 0..windows {
+            push(Stage::Bps, w, 0, 1);
+            push(Stage::Bps, w, 1, 1);
+            for s in 0..=steps {
+                push(Stage::Stage1, w, s, steps);
+            }
+            push(Stage::Contact, w, 0, 1);
+            push(Stage::Contact, w, 1, 1);
+            for s in 0..=steps {
+                push(Stage::Stage2, w, s, steps);
+            }
+        }
+        push(Stage::Stitch, windows - 1, 0, 1);
+        push(Stage::Stitch, windows - 1, 1, 1);
+        reports
+    }
+
+    #[test]
+    fn progress_only_goes_up_and_ends_at_one() {
+        for windows in [1, 2, 10] {
+            let fractions: Vec<f64> = pipeline_reports(windows, 3)
+                .iter()
+                .map(|p| run_progress(p).fraction)
+                .collect();
+            for pair in fractions.windows(2) {
+                assert!(pair[0] <= pair[1], "{windows} windows: {fractions:?}");
+            }
+            assert_eq!(fractions[0], 0.0);
+            assert!(
+                (fractions.last().unwrap() - 1.0).abs() < 1e-12,
+                "{fractions:?}"
+            );
+        }
     }
 }

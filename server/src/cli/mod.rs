@@ -2,10 +2,14 @@
 
 use std::path::{Path, PathBuf};
 
+pub mod data;
+pub mod eval;
+pub mod import;
 pub mod inspect;
 pub mod serve;
 pub mod synth;
 pub mod token;
+pub mod train;
 
 /// `models/default` relative to the working directory if it exists there,
 /// else next to the workspace the binary was built in (found from the

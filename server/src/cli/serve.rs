@@ -32,6 +32,9 @@ pub struct Args {
     /// Model bundle served as model `default`.
     #[arg(long)]
     model_dir: Option<PathBuf>,
+    /// The web app's directory (default: `web/` of this checkout).
+    #[arg(long)]
+    web_dir: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -59,6 +62,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             config.model_dir = super::default_model_dir(&config.model_dir);
         }
         None => {}
+    }
+    if let Some(dir) = args.web_dir {
+        config.web_dir = Some(dir);
+    }
+    if config.web_dir.is_none() {
+        config.web_dir = Some(server::web::default_web_dir());
     }
     config.validate()?;
     if config.dev {

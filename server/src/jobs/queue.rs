@@ -96,6 +96,8 @@ pub async fn enqueue(
 }
 
 /// Every failure the executor reports is worth a retry except a shutdown.
+// apalis' `retry_if` hands the boxed error itself, so the signature is fixed.
+#[allow(clippy::borrowed_box)]
 fn is_retryable(err: &Box<dyn std::error::Error + Send + Sync + 'static>) -> bool {
     err.downcast_ref::<Interrupted>().is_none()
 }

@@ -103,6 +103,10 @@ pub fn app(state: AppState) -> Router {
     let (router, doc) = routes(&state.config.limits).split_for_parts();
     let doc = Arc::new(doc.to_pretty_json().unwrap_or_default());
     let metrics = state.metrics.clone();
+    let router = match &state.config.web_dir {
+        Some(dir) => router.merge(crate::web::router(dir.clone())),
+        None => router,
+    };
     router
         .route(
             "/openapi.json",
