@@ -284,8 +284,12 @@ mod tests {
                 .iter()
                 .map(|p| run_progress(p).fraction)
                 .collect();
+            // Stage boundaries meet exactly up to float rounding.
             for pair in fractions.windows(2) {
-                assert!(pair[0] <= pair[1], "{windows} windows: {fractions:?}");
+                assert!(
+                    pair[0] <= pair[1] + 1e-12,
+                    "{windows} windows: {fractions:?}"
+                );
             }
             assert_eq!(fractions[0], 0.0);
             assert!(
