@@ -215,15 +215,17 @@ fn pipeline_error(err: PipelineError) -> RunError {
 /// A pipeline progress report as the job's progress: stage name and the
 /// overall fraction done. Stage weights: the two samplers do nearly all the
 /// work; BPS, contact and stitching are quick. Stitching is reported on the
-/// last window, so it takes the last 2 % of that window's share and the
-/// fraction never goes back.
+/// last window, so it takes the last 2 % of that window's share. Shares are
+/// whole thousandths of a window, so where one stage ends the next starts
+/// at exactly the same fraction and the fraction never goes back.
 pub fn run_progress(p: &Progress) -> RunProgress {
-    let (name, before, weight) = match p.stage {
-        Stage::Bps => ("bps", 0.0, 0.02),
-        Stage::Stage1 => ("hands", 0.02, 0.47),
-        Stage::Contact => ("contact", 0.49, 0.02),
-        Stage::Stage2 => ("body", 0.51, 0.47),
-        Stage::Stitch => ("stitch", 0.98, 0.02),
+    // (name, thousandths of the window before the stage, the stage's share)
+    let (name, before, share) = match p.stage {
+        Stage::Bps => ("bps", 0.0, 20.0),
+        Stage::Stage1 => ("hands", 20.0, 470.0),
+        Stage::Contact => ("contact", 490.0, 20.0),
+        Stage::Stage2 => ("body", 510.0, 470.0),
+        Stage::Stitch => ("stitch", 980.0, 20.0),
     };
     let windows = p.windows.max(1) as f64;
     let within = if p.steps == 0 {
@@ -231,7 +233,7 @@ pub fn run_progress(p: &Progress) -> RunProgress {
     } else {
         p.step as f64 / p.steps as f64
     };
-    let fraction = (p.window as f64 + before + weight * within) / windows;
+    let fraction = (p.window as f64 * 1000.0 + before + share * within) / (windows * 1000.0);
     RunProgress {
         stage: name,
         window: p.window as u32,
@@ -279,23 +281,16 @@ mod tests {
 
     #[test]
     fn progress_only_goes_up_and_ends_at_one() {
-        for windows in [1, 2, 10] {
+        for windows in [1, 2, 4, 7, 10, 14] {
             let fractions: Vec<f64> = pipeline_reports(windows, 3)
                 .iter()
                 .map(|p| run_progress(p).fraction)
                 .collect();
-            // Stage boundaries meet exactly up to float rounding.
             for pair in fractions.windows(2) {
-                assert!(
-                    pair[0] <= pair[1] + 1e-12,
-                    "{windows} windows: {fractions:?}"
-                );
+                assert!(pair[0] <= pair[1], "{windows} windows: {fractions:?}");
             }
             assert_eq!(fractions[0], 0.0);
-            assert!(
-                (fractions.last().unwrap() - 1.0).abs() < 1e-12,
-                "{fractions:?}"
-            );
+            assert_eq!(*fractions.last().unwrap(), 1.0, "{fractions:?}");
         }
     }
 }

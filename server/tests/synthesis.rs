@@ -319,6 +319,7 @@ async fn download_all(client: &Client, job: &Value) -> Vec<(u32, String, Vec<u8>
             assert_eq!(r.status(), 416, "{href}");
             let r = get(IF_NONE_MATCH, &etag).await.unwrap();
             assert_eq!(r.status(), 304, "{href}");
+            assert_eq!(r.headers()[ETAG].to_str().unwrap(), etag);
             assert!(r.bytes().await.unwrap().is_empty());
             // A stale If-Range validator gets the whole (new) file.
             let r = client
@@ -551,5 +552,56 @@ async fn canceling_a_running_job_stops_it_within_a_denoising_step() {
         })
         .await;
     assert_eq!(next["state"], "succeeded", "{next}");
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_input_fails_once_with_the_reason() {
+    let _one = ONE_AT_A_TIME.lock().await;
+    if !require_model() {
+        return;
+    }
+    let server = TestServer::start(1, |_| {}).await;
+    let client = Client::new(&server.base, Some(server.token("acme").await));
+    // Half a second (15 frames) is shorter than the model's minimum.
+    let mut pose = String::from("timestamp, frame, x, y, z, qx, qy, qz, qw\n");
+    for i in 0..15 {
+        let t = 1000.0 + f64::from(i) / 30.0;
+        pose.push_str(&format!("{t:.6},{i},0.0,1.0,0.0,1.0,0.0,0.0,0.0\n"));
+    }
+    let short = upload(&client, "odometry.csv", pose.into_bytes()).await;
+    let long = upload(&client, "odometry.csv", odometry_csv(3)).await;
+    let segments = long["report"]["segments"].as_array().unwrap().len();
+    let cases = [
+        (
+            json!({"capture_id": short["id"], "steps": 2}),
+            "capture_too_short",
+            "15 frames",
+        ),
+        (
+            json!({"capture_id": long["id"], "steps": 2, "segment": segments}),
+            "invalid_segment",
+            "segment",
+        ),
+    ];
+    for (body, code, says) in cases {
+        let (status, job) = client.post_json("/v1/jobs", &body).await;
+        assert_eq!(status, 202, "{body}: {job}");
+        let id = job_id(&job);
+        let job = client
+            .wait_job(&id, Duration::from_secs(60), |j| {
+                j["state"] != "queued" && j["state"] != "running"
+            })
+            .await;
+        assert_eq!(job["state"], "failed", "{job}");
+        assert_eq!(job["error"]["code"], code, "{job}");
+        let message = job["error"]["message"].as_str().unwrap();
+        assert!(message.contains(says), "{code}: {message}");
+        // Permanent: no second attempt, even after the retry backoff.
+        tokio::time::sleep(Duration::from_millis(600)).await;
+        let (_, again) = client.get_json(&format!("/v1/jobs/{id}")).await;
+        assert_eq!(again["state"], "failed", "{again}");
+        assert_eq!(again["attempts"], 1, "{again}");
+    }
     server.stop().await;
 }
