@@ -534,6 +534,19 @@ async fn canceling_a_running_job_stops_it_within_a_denoising_step() {
     assert_eq!(job["attempts"], 1, "{job}");
     assert!(job["outputs"].as_array().unwrap().is_empty());
     assert!(job["finished_at"].is_string(), "{job}");
+    // It tells where it stopped: the stage and (at least) the progress it
+    // had when the cancel was asked for, not where it was before it ran.
+    let stopped_at = &job["progress"];
+    assert!(
+        ["hands", "contact", "body"].contains(&stopped_at["stage"].as_str().unwrap()),
+        "{job}"
+    );
+    let percent = |p: &Value| p["percent"].as_f64().unwrap();
+    assert!(
+        percent(stopped_at) >= percent(&asked["progress"]) && percent(stopped_at) < 100.0,
+        "stopped at {stopped_at}, asked at {}",
+        asked["progress"]
+    );
     let (status, problem) = client
         .post_json(&format!("/v1/jobs/{id}/cancel"), &json!({}))
         .await;

@@ -309,6 +309,14 @@ impl Executor {
         ran: Duration,
     ) -> Result<(), sqlx::Error> {
         let now = db::now_ms();
+        // A job that ends early keeps the progress it had when it stopped
+        // (the live report; the row still holds where it was before it ran).
+        let stopped_at = || {
+            self.live
+                .get(&row.id)
+                .map(|job| StoredProgress::from_wire(&job.progress()))
+                .unwrap_or_else(|| row.progress.clone())
+        };
         let (state, code, message, progress) = match &outcome {
             Outcome::Succeeded(_) => (
                 JobState::Succeeded,
@@ -320,9 +328,9 @@ impl Executor {
                 JobState::Failed,
                 Some(*code),
                 Some(message.clone()),
-                row.progress.clone(),
+                stopped_at(),
             ),
-            Outcome::Canceled => (JobState::Canceled, None, None, row.progress.clone()),
+            Outcome::Canceled => (JobState::Canceled, None, None, stopped_at()),
             Outcome::Transient { code, message } => (
                 JobState::Queued,
                 Some(*code),
