@@ -47,6 +47,8 @@ use crate::windows::{
 };
 
 mod decode;
+mod seams;
+mod smooth;
 
 /// What a synthesis request asks for.
 #[derive(Debug, Clone, PartialEq)]
@@ -441,6 +443,16 @@ impl Context<'_> {
             );
             result.joints.push(joints);
             result.rotations.push(rotations);
+        }
+        // The first free frame continues from the fixed overlap.
+        if !known.is_empty() {
+            let seam = known.end - range.start;
+            for s in 0..samples {
+                seams::ease_points(&mut result.joints[s], seam);
+                seams::ease_rotations(&mut result.rotations[s], seam);
+                seams::ease_point_track(&mut result.left[s], seam);
+                seams::ease_point_track(&mut result.right[s], seam);
+            }
         }
         Ok(result)
     }

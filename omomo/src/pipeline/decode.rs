@@ -10,9 +10,11 @@ use motion_format::{
 };
 
 use super::{
-    Context, PipelineError, WindowResult, per_window, stitch, stitch_positions, stitch_rotations,
+    Context, PipelineError, WindowResult, per_window, smooth, stitch, stitch_positions,
+    stitch_rotations,
 };
 use crate::canon::CanonFrame;
+use crate::data::kin::{Pose, two_bone_ik};
 use crate::normalize::{JOINT_POSITION_DIM, JointStats};
 use crate::sampler::SamplerKind;
 use crate::windows::BODY_DIM;
@@ -74,6 +76,27 @@ pub(super) fn motion(
         .map(|frame| frame.map(|g| (g * to_internal).normalize()))
         .collect();
     let skeleton = measured_skeleton(&joints, &rotations);
+    // One consistent body: joint positions are the skeleton's forward
+    // kinematics of the predicted rotations from the predicted pelvis (what
+    // GLB and BVH show too), with the arms then bent by two-bone IK so the
+    // palms reach the contact-constrained stage-1 palms.
+    let left = stitch_positions(plan, &per_window(results, |w| wrap(&w.left[s])))?;
+    let right = stitch_positions(plan, &per_window(results, |w| wrap(&w.right[s])))?;
+    // Jitter and spikes of the prediction removed first (see `smooth`).
+    let roots = smooth::smooth_points(&joints.iter().map(|p| p[0]).collect::<Vec<_>>());
+    let rotations = smooth::smooth_rotations(&rotations);
+    let left = wrap(&smooth::smooth_points(
+        &left.iter().map(|p| p[0]).collect::<Vec<_>>(),
+    ));
+    let right = wrap(&smooth::smooth_points(
+        &right.iter().map(|p| p[0]).collect::<Vec<_>>(),
+    ));
+    let rotations: Vec<[Quat; ROTATED_JOINT_COUNT]> = rotations
+        .iter()
+        .zip(&roots)
+        .zip(left.iter().zip(&right))
+        .map(|((global, root), (l, r))| reach_palms(&skeleton, *root, *global, [l[0], r[0]]))
+        .collect();
     let object = ObjectAnimation {
         name: String::from("object"),
         rotations: poses.iter().map(|p| p.0).collect(),
@@ -86,15 +109,45 @@ pub(super) fn motion(
         sample_index: u32::try_from(s).unwrap_or(u32::MAX),
         options: options_json(ctx),
     };
-    Ok(HumanMotion::from_global(
+    Ok(HumanMotion::from_global_rotations(
         capture_format::SYNTHESIS_FPS as f32,
         skeleton,
-        joints,
+        roots,
         rotations,
     )?
     .with_contacts(contacts.into_iter().collect::<Vec<HandContact>>())?
     .with_object(object)?
     .with_metadata(metadata))
+}
+
+/// Shoulder → elbow → wrist of the left and right arm; the palm is the
+/// wrist's child (22, 23).
+const ARMS: [[usize; 3]; 2] = [[16, 18, 20], [17, 19, 21]];
+const PALMS: [usize; 2] = [22, 23];
+
+/// `global` with each arm bent so its palm reaches `palms` (world), the
+/// hand keeping its orientation and the elbow bending towards where it was.
+fn reach_palms(
+    skeleton: &Skeleton,
+    root: Vec3,
+    global: [Quat; ROTATED_JOINT_COUNT],
+    palms: [Vec3; 2],
+) -> [Quat; ROTATED_JOINT_COUNT] {
+    let mut pose = Pose { root, global };
+    for (arm, (&palm, target)) in ARMS.iter().zip(PALMS.iter().zip(palms)) {
+        if !target.is_finite() {
+            continue;
+        }
+        let positions = skeleton.positions_from_global(pose.root, &pose.global);
+        let wrist_target = target - (positions[palm] - positions[arm[2]]);
+        let pole = positions[arm[1]];
+        two_bone_ik(skeleton, &mut pose, *arm, wrist_target, pole);
+    }
+    pose.global
+}
+
+fn wrap(points: &[Vec3]) -> Vec<[Vec3; 1]> {
+    points.iter().map(|p| [*p]).collect()
 }
 
 /// The request echoed into the motion's metadata.

@@ -171,8 +171,11 @@ impl ProgressBar {
     }
 
     fn finish(&self) {
+        let line = format!("[{}] 100%  done", "#".repeat(Self::WIDTH));
         if self.terminal {
-            eprintln!();
+            eprintln!("\r{line:<72}");
+        } else {
+            eprintln!("{line}");
         }
     }
 }

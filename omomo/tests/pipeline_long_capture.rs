@@ -1,0 +1,145 @@
+//! The whole pipeline with the shipped default model on a long procedural
+//! capture (several overlapping windows): one motion per sample covering
+//! every frame, joint positions consistent with the rotations, contact
+//! labels per frame, and no seam: at every window boundary the largest
+//! joint step stays within the clip's own frame-to-frame motion (its 99th
+//! percentile away from the seams).
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use burn::prelude::Device;
+use omomo::bundle::ModelBundle;
+use omomo::data::generate::GeneratorConfig;
+use omomo::data::{Generator, ObjectKind};
+use omomo::pipeline::{Progress, Stage, SynthesisOptions, synthesize};
+use omomo::sampler::SamplerKind;
+use omomo::windows::WindowPlan;
+
+fn mocap_dir() -> Option<PathBuf> {
+    let dir = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../shared/data/mocap"
+    ));
+    if dir.join("cmu_bvh/131_01.bvh").exists() {
+        Some(dir)
+    } else if std::env::var_os("OMOMO_SHARED_DATA").is_some() {
+        panic!("OMOMO_SHARED_DATA is set but {} is missing", dir.display());
+    } else {
+        None
+    }
+}
+
+fn shipped_model() -> ModelBundle {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/default");
+    ModelBundle::load(&dir, &Device::flex()).expect("the shipped model bundle loads")
+}
+
+/// Largest joint displacement between frames `t` and `t + 1`, metres.
+fn step(joints: &[[glam::Vec3; 24]], t: usize) -> f32 {
+    (0..24)
+        .map(|j| joints[t + 1][j].distance(joints[t][j]))
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn a_long_capture_is_one_seamless_motion() {
+    let Some(mocap) = mocap_dir() else { return };
+    let generator = Generator::from_mocap_dir(&mocap).unwrap();
+    let seqs = generator
+        .dataset(&GeneratorConfig {
+            sequences: 8,
+            seed: 77,
+            kinds: vec![ObjectKind::ALL[0]],
+            height_range: (1.6, 1.8),
+        })
+        .unwrap();
+    let seq = seqs
+        .iter()
+        .max_by_key(|s| s.motion.frame_count())
+        .expect("sequences");
+    let frames = seq.motion.frame_count();
+    assert!(frames >= 300, "need several windows, got {frames} frames");
+    let bundle = shipped_model();
+    let plan = WindowPlan::new(frames, bundle.window_frames, bundle.overlap_frames).unwrap();
+    assert!(plan.windows.len() >= 3, "{} windows", plan.windows.len());
+
+    let options = SynthesisOptions {
+        sampler: SamplerKind::Ddim { steps: 5 },
+        samples: 2,
+        seed: 11,
+        ..SynthesisOptions::default()
+    };
+    let mut reports: Vec<Progress> = Vec::new();
+    let cancel = AtomicBool::new(false);
+    let motions = synthesize(
+        &bundle,
+        &Device::flex(),
+        &seq.track,
+        &seq.mesh,
+        &options,
+        &mut |p| reports.push(p),
+        &cancel,
+    )
+    .unwrap();
+    assert_eq!(motions.len(), 2);
+    // Progress covers every window of both stages and ends with stitching.
+    for k in 0..plan.windows.len() {
+        for stage in [Stage::Stage1, Stage::Stage2] {
+            assert!(
+                reports
+                    .iter()
+                    .any(|p| p.window == k && p.stage == stage && p.step == 5 && p.steps == 5),
+                "window {k} {stage:?}"
+            );
+        }
+    }
+    assert_eq!(reports.last().map(|p| p.stage), Some(Stage::Stitch));
+
+    for motion in &motions {
+        assert_eq!(motion.frame_count(), frames);
+        assert_eq!(motion.contacts.len(), frames);
+        // Positions are the skeleton's FK of the rotations (one body that
+        // every export shows the same way).
+        for t in (0..frames).step_by(37) {
+            let fk = motion
+                .skeleton
+                .positions_from_global(motion.root_translation[t], &motion.global_rotations[t]);
+            for j in 0..24 {
+                assert!(
+                    fk[j].distance(motion.joint_positions[t][j]) < 1e-4,
+                    "frame {t} joint {j}"
+                );
+            }
+        }
+        let steps: Vec<f32> = (0..frames - 1)
+            .map(|t| step(&motion.joint_positions, t))
+            .collect();
+        let seams: Vec<usize> = (1..plan.windows.len())
+            .map(|k| plan.known_range(k).end)
+            .filter(|&seam| seam < frames)
+            .collect();
+        // The clip's own motion: every step that is not at a seam.
+        let mut sorted: Vec<f32> = steps
+            .iter()
+            .enumerate()
+            .filter(|(t, _)| !seams.contains(&(t + 1)))
+            .map(|(_, s)| *s)
+            .collect();
+        sorted.sort_by(f32::total_cmp);
+        let median = sorted[sorted.len() / 2];
+        let p99 = sorted[sorted.len() * 99 / 100];
+        for &seam in &seams {
+            // The first frame window k samples freely follows the overlap.
+            let jump = step(&motion.joint_positions, seam - 1);
+            assert!(
+                jump <= p99,
+                "seam at frame {seam}: {jump:.3} m in one frame (clip median {median:.3}, p99 {p99:.3})"
+            );
+        }
+    }
+    assert_ne!(
+        motions[0].joint_positions, motions[1].joint_positions,
+        "two samples differ"
+    );
+}
