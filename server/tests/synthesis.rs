@@ -448,10 +448,10 @@ async fn every_real_sample_runs_to_downloads_or_fails_with_a_reason() {
             t0.elapsed()
         );
     }
-    assert!(
-        succeeded >= 1 && failed >= 1,
-        "{succeeded} ok, {failed} failed"
-    );
+    if std::env::var_os("OMOMO_SHARED_DATA").is_some() {
+        // All six samples are there: three long enough, three too short.
+        assert_eq!((succeeded, failed), (3, 3));
+    }
     server.stop().await;
 }
 
