@@ -194,6 +194,48 @@ pub fn synthesize(
     progress: &mut dyn FnMut(Progress),
     cancel: &AtomicBool,
 ) -> Result<Vec<HumanMotion>, PipelineError> {
+    run(bundle, device, track, mesh, options, None, progress, cancel)
+}
+
+/// [`synthesize`] with stage 1 replaced by given world-frame palm positions
+/// (`[left, right]` for every frame of the selected segment): the paper's
+/// OMOMO-GT ablation, and a way to animate a body to hand paths made
+/// elsewhere. Contact post-processing still applies per
+/// `options.contact_mode`.
+#[allow(clippy::too_many_arguments)]
+pub fn synthesize_with_palms(
+    bundle: &ModelBundle,
+    device: &Device,
+    track: &ObjectTrack,
+    mesh: &ObjectMesh,
+    options: &SynthesisOptions,
+    palms: &[[Vec3; 2]],
+    progress: &mut dyn FnMut(Progress),
+    cancel: &AtomicBool,
+) -> Result<Vec<HumanMotion>, PipelineError> {
+    run(
+        bundle,
+        device,
+        track,
+        mesh,
+        options,
+        Some(palms),
+        progress,
+        cancel,
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run(
+    bundle: &ModelBundle,
+    device: &Device,
+    track: &ObjectTrack,
+    mesh: &ObjectMesh,
+    options: &SynthesisOptions,
+    palms: Option<&[[Vec3; 2]]>,
+    progress: &mut dyn FnMut(Progress),
+    cancel: &AtomicBool,
+) -> Result<Vec<HumanMotion>, PipelineError> {
     check_bundle(bundle)?;
     if options.samples == 0 {
         return Err(PipelineError::Options {
@@ -218,6 +260,17 @@ pub fn synthesize(
         .iter()
         .map(|p| (p.rotation.as_quat().normalize(), p.translation.as_vec3()))
         .collect();
+    if let Some(palms) = palms
+        && palms.len() != poses.len()
+    {
+        return Err(PipelineError::Options {
+            reason: format!(
+                "{} palm frames given for a segment of {} frames",
+                palms.len(),
+                poses.len()
+            ),
+        });
+    }
     let plan = WindowPlan::new(poses.len(), bundle.window_frames, bundle.overlap_frames)?;
     let encoder = BpsEncoder::new(&bundle.basis, &mesh.vertices)?;
     let solver = ContactSolver::new(&mesh.vertices)?;
@@ -228,6 +281,7 @@ pub fn synthesize(
         plan: &plan,
         encoder: &encoder,
         solver: &solver,
+        palms,
         cancel,
     };
     let mut results: Vec<WindowResult> = Vec::with_capacity(plan.windows.len());
@@ -265,6 +319,8 @@ struct Context<'a> {
     plan: &'a WindowPlan,
     encoder: &'a BpsEncoder,
     solver: &'a ContactSolver,
+    /// Given palms (world) instead of stage 1.
+    palms: Option<&'a [[Vec3; 2]]>,
     cancel: &'a AtomicBool,
 }
 
@@ -323,7 +379,7 @@ impl Context<'_> {
 
         // Stage 1: palms.
         let known = self.plan.known_range(k);
-        let inpaint1 = if known.is_empty() {
+        let inpaint1 = if known.is_empty() || self.palms.is_some() {
             None
         } else {
             let prefix = self.prefix_plan(k);
@@ -336,17 +392,34 @@ impl Context<'_> {
             }
             Some(self.inpaint(&rows, HAND_DIM)?)
         };
-        let encoded1 = bundle.stage1.encode_condition(cond1);
-        let hands = self.sample(
-            &bundle.stage1,
-            encoded1,
-            frame_mask.clone(),
-            inpaint1.as_ref(),
-            [samples, model_frames, HAND_DIM],
-            self.seeds(k, NoisePurpose::Stage1),
-            &mut |step, steps| progress(report(Stage::Stage1, step, steps)),
-        )?;
-        let hands = to_vec(hands)?; // [S, W, 6]
+        let hands = match self.palms {
+            // Given palms: the same normalised rows stage 1 would produce.
+            Some(palms) => {
+                let mut row = vec![0f32; model_frames * HAND_DIM];
+                for t in 0..frames {
+                    let [l, r] = palms[range.start + t];
+                    let canonical = bundle
+                        .stats
+                        .normalize_hands(to_canonical.point(l), to_canonical.point(r));
+                    row[t * HAND_DIM..(t + 1) * HAND_DIM].copy_from_slice(&canonical);
+                }
+                progress(report(Stage::Stage1, 1, 1));
+                row.repeat(samples) // [S, W, 6]
+            }
+            None => {
+                let encoded1 = bundle.stage1.encode_condition(cond1);
+                let hands = self.sample(
+                    &bundle.stage1,
+                    encoded1,
+                    frame_mask.clone(),
+                    inpaint1.as_ref(),
+                    [samples, model_frames, HAND_DIM],
+                    self.seeds(k, NoisePurpose::Stage1),
+                    &mut |step, steps| progress(report(Stage::Stage1, step, steps)),
+                )?;
+                to_vec(hands)? // [S, W, 6]
+            }
+        };
 
         // Contacts, in the canonical frame, real frames only.
         progress(report(Stage::Contact, 0, 1));

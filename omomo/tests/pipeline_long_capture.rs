@@ -143,3 +143,79 @@ fn a_long_capture_is_one_seamless_motion() {
         "two samples differ"
     );
 }
+
+#[test]
+fn given_palms_replace_stage_one_and_the_arms_reach_them() {
+    let Some(mocap) = mocap_dir() else { return };
+    let generator = Generator::from_mocap_dir(&mocap).unwrap();
+    let seq = generator
+        .dataset(&GeneratorConfig {
+            sequences: 1,
+            seed: 5,
+            kinds: vec![ObjectKind::ALL[0]],
+            height_range: (1.7, 1.7),
+        })
+        .unwrap()
+        .remove(0);
+    let palms: Vec<[glam::Vec3; 2]> = seq
+        .motion
+        .joint_positions
+        .iter()
+        .map(|j| [j[22], j[23]])
+        .collect();
+    let bundle = shipped_model();
+    let options = SynthesisOptions {
+        sampler: SamplerKind::Ddim { steps: 3 },
+        contact_mode: omomo::contact::ContactMode::Off,
+        ..SynthesisOptions::default()
+    };
+    let cancel = AtomicBool::new(false);
+    let motion = omomo::pipeline::synthesize_with_palms(
+        &bundle,
+        &Device::flex(),
+        &seq.track,
+        &seq.mesh,
+        &options,
+        &palms,
+        &mut |_| {},
+        &cancel,
+    )
+    .unwrap()
+    .remove(0);
+    // Where the given palm is within comfortable reach of the body's
+    // shoulder, the arm IK puts the palm on it (up to the temporal
+    // clean-up); where the body stage placed the body too far away, the
+    // arm points at it instead.
+    let rest = &motion.skeleton.rest_offsets;
+    let reach = |chain: [usize; 3]| chain.iter().map(|&j| rest[j].length()).sum::<f32>();
+    let arms = [
+        (16usize, 22usize, reach([18, 20, 22])),
+        (17, 23, reach([19, 21, 23])),
+    ];
+    let mut errors = Vec::new();
+    for (joints, given) in motion.joint_positions.iter().zip(&palms) {
+        for (side, &(shoulder, palm, length)) in arms.iter().enumerate() {
+            if joints[shoulder].distance(given[side]) < 0.8 * length {
+                errors.push(joints[palm].distance(given[side]));
+            }
+        }
+    }
+    assert!(errors.len() > 20, "{} reachable palm frames", errors.len());
+    errors.sort_by(f32::total_cmp);
+    let median = errors[errors.len() / 2];
+    assert!(median < 0.03, "median reachable palm error {median} m");
+
+    let short = &palms[..palms.len() - 1];
+    let err = omomo::pipeline::synthesize_with_palms(
+        &bundle,
+        &Device::flex(),
+        &seq.track,
+        &seq.mesh,
+        &options,
+        short,
+        &mut |_| {},
+        &cancel,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("palm frames"), "{err}");
+}

@@ -352,6 +352,7 @@ fn data_train_eval_and_synth_with_the_trained_model() {
         "default model",
         "w/o contact constraints",
         "reference contact mode",
+        "with ground-truth hands",
         "no-learning baseline",
         "ground truth",
     ] {

@@ -397,6 +397,8 @@ pub struct PipelineMethod<'a> {
     pub options: crate::pipeline::SynthesisOptions,
     /// Samples per window.
     pub samples: u32,
+    /// Stage 1 replaced by the ground-truth palms (OMOMO-GT).
+    ground_truth_palms: bool,
     cache: Option<(String, Vec<HumanMotion>)>,
 }
 
@@ -415,8 +417,17 @@ impl<'a> PipelineMethod<'a> {
             device,
             options,
             samples,
+            ground_truth_palms: false,
             cache: None,
         }
+    }
+
+    /// The same row with stage 1 replaced by the window's ground-truth palms
+    /// (the paper's OMOMO-GT ablation: how good the body stage is given
+    /// perfect hands).
+    pub fn with_ground_truth_palms(mut self) -> Self {
+        self.ground_truth_palms = true;
+        self
     }
 }
 
@@ -452,15 +463,34 @@ impl Method for PipelineMethod<'_> {
             let mut options = self.options.clone();
             options.samples = self.samples.max(1) as usize;
             let cancel = std::sync::atomic::AtomicBool::new(false);
-            let motions = crate::pipeline::synthesize(
-                self.bundle,
-                self.device,
-                &window_track(w),
-                &w.mesh,
-                &options,
-                &mut |_| {},
-                &cancel,
-            )
+            let track = window_track(w);
+            let motions = if self.ground_truth_palms {
+                let palms: Vec<[glam::Vec3; 2]> =
+                    w.gt.joint_positions
+                        .iter()
+                        .map(|j| [j[22], j[23]])
+                        .collect();
+                crate::pipeline::synthesize_with_palms(
+                    self.bundle,
+                    self.device,
+                    &track,
+                    &w.mesh,
+                    &options,
+                    &palms,
+                    &mut |_| {},
+                    &cancel,
+                )
+            } else {
+                crate::pipeline::synthesize(
+                    self.bundle,
+                    self.device,
+                    &track,
+                    &w.mesh,
+                    &options,
+                    &mut |_| {},
+                    &cancel,
+                )
+            }
             .map_err(|e| e.to_string())?;
             self.cache = Some((w.name.clone(), motions));
         }

@@ -1,6 +1,7 @@
 //! `omomo eval --model DIR --data DIR --mocap DIR`: the paper's metrics on
 //! the held-out splits of a dataset from `omomo data`, for the model with
-//! its contact modes, the no-learning baseline and the ground truth; prints
+//! its contact modes, with ground-truth hands (OMOMO-GT), the no-learning
+//! baseline and the ground truth; prints
 //! a table per split and writes JSON.
 
 use std::path::{Path, PathBuf};
@@ -121,6 +122,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             options(ContactMode::Reference),
             args.samples,
         );
+        let mut gt_hands = PipelineMethod::new(
+            "with ground-truth hands",
+            &bundle,
+            &device,
+            options(ContactMode::Off),
+            args.samples,
+        )
+        .with_ground_truth_palms();
         let mut baseline = Baseline {
             db: generator.database(),
         };
@@ -129,6 +138,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &mut model,
             &mut no_contact,
             &mut reference,
+            &mut gt_hands,
             &mut baseline,
             &mut truth,
         ];
