@@ -68,7 +68,6 @@ fn stage2_matches_pytorch_with_and_without_padding() {
 }
 
 #[test]
-#[ignore = "its fixture was regenerated at the end of session 1 and not re-verified; run it and drop this ignore"]
 fn a_checkpoint_without_ema_falls_back_to_the_online_weights() {
     let doc = parity();
     let device = Device::flex();
