@@ -1,7 +1,8 @@
 //! Load benchmark (report only): `GET /v1/jobs/{id}` while a job runs, and
 //! the job's wall time on an idle server versus under that load.
 //!
-//! `cargo bench -p server --bench job_status [-- CONNECTIONS STEPS]`
+//! `cargo bench -p server --bench job_status [-- CONNECTIONS STEPS [RATE]]`
+//! (RATE: total requests per second; default as fast as possible)
 //!
 //! It starts the server in-process on 127.0.0.1 with the real OMOMO runner
 //! and the shipped model, uploads a generated 4 s capture, then:
@@ -85,6 +86,8 @@ fn main() {
         .collect();
     let connections: usize = args.first().and_then(|a| a.parse().ok()).unwrap_or(8);
     let steps: u32 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(200);
+    // Optional total request rate, req/s (default: as fast as possible).
+    let rate: Option<f64> = args.get(2).and_then(|a| a.parse().ok()).filter(|r: &f64| *r > 0.0);
     let model_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/default");
     let runtime = tokio::runtime::Runtime::new().unwrap();
     runtime.block_on(async move {
@@ -119,7 +122,10 @@ fn main() {
             .unwrap();
         let capture = capture["id"].as_str().unwrap().to_owned();
 
-        let (_, idle) = run_job(&http, &base, &token, &capture, steps).await;
+        // Idle wall time: the faster of two runs (the first also warms up).
+        let (_, first) = run_job(&http, &base, &token, &capture, steps).await;
+        let (_, second) = run_job(&http, &base, &token, &capture, steps).await;
+        let idle = first.min(second);
 
         // The same job again, its status polled by every client until it
         // succeeds: all load falls while it is queued or running.
@@ -143,7 +149,16 @@ fn main() {
             clients.push(tokio::spawn(async move {
                 let mut latencies = Vec::new();
                 let mut errors = 0u64;
+                let mut pace = rate.map(|r| {
+                    let mut interval =
+                        tokio::time::interval(Duration::from_secs_f64(connections as f64 / r));
+                    interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Burst);
+                    interval
+                });
                 while !stop.load(Ordering::Relaxed) {
+                    if let Some(pace) = pace.as_mut() {
+                        pace.tick().await;
+                    }
                     let t = Instant::now();
                     match http.get(format!("{base}/v1/jobs/{target}")).bearer_auth(&token).send().await {
                         Ok(r) if r.status() == 200 => {
@@ -182,7 +197,8 @@ fn main() {
             errors += e;
         }
         all.sort();
-        println!("GET /v1/jobs/{{id}} with a job running ({connections} connections, {:.1} s)", elapsed.as_secs_f64());
+        let paced = rate.map_or("as fast as possible".to_string(), |r| format!("paced at {r:.0} req/s"));
+        println!("GET /v1/jobs/{{id}} with a job running ({connections} connections, {paced}, {:.1} s)", elapsed.as_secs_f64());
         println!("| metric | value |");
         println!("|---|---|");
         println!("| requests | {} ({} errors) |", all.len(), errors);

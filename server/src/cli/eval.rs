@@ -44,6 +44,9 @@ pub struct Args {
     /// Seed of the model's noise.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Score only the default-model row (e.g. for a sampler-step sweep).
+    #[arg(long)]
+    pub model_only: bool,
     /// Write the report as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -134,14 +137,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             db: generator.database(),
         };
         let mut truth = GroundTruth;
-        let methods: Vec<&mut dyn Method> = vec![
-            &mut model,
-            &mut no_contact,
-            &mut reference,
-            &mut gt_hands,
-            &mut baseline,
-            &mut truth,
-        ];
+        let methods: Vec<&mut dyn Method> = if args.model_only {
+            vec![&mut model]
+        } else {
+            vec![
+                &mut model,
+                &mut no_contact,
+                &mut reference,
+                &mut gt_hands,
+                &mut baseline,
+                &mut truth,
+            ]
+        };
         let mut rows = Vec::new();
         for method in methods {
             let t = Instant::now();
