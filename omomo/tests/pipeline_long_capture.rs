@@ -105,11 +105,8 @@ fn a_long_capture_is_one_seamless_motion() {
             let fk = motion
                 .skeleton
                 .positions_from_global(motion.root_translation[t], &motion.global_rotations[t]);
-            for j in 0..24 {
-                assert!(
-                    fk[j].distance(motion.joint_positions[t][j]) < 1e-4,
-                    "frame {t} joint {j}"
-                );
+            for (j, (a, b)) in fk.iter().zip(&motion.joint_positions[t]).enumerate() {
+                assert!(a.distance(*b) < 1e-4, "frame {t} joint {j}");
             }
         }
         let steps: Vec<f32> = (0..frames - 1)

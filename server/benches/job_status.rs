@@ -87,7 +87,10 @@ fn main() {
     let connections: usize = args.first().and_then(|a| a.parse().ok()).unwrap_or(8);
     let steps: u32 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(200);
     // Optional total request rate, req/s (default: as fast as possible).
-    let rate: Option<f64> = args.get(2).and_then(|a| a.parse().ok()).filter(|r: &f64| *r > 0.0);
+    let rate: Option<f64> = args
+        .get(2)
+        .and_then(|a| a.parse().ok())
+        .filter(|r: &f64| *r > 0.0);
     let model_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/default");
     let runtime = tokio::runtime::Runtime::new().unwrap();
     runtime.block_on(async move {

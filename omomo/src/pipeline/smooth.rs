@@ -115,12 +115,9 @@ mod tests {
             smooth.iter().all(|p| p.y.abs() < 1e-6),
             "two-frame spike gone"
         );
-        for t in 6..34 {
-            assert!(
-                (smooth[t].x - 0.01 * t as f32).abs() < 1e-5,
-                "ramp kept at {t}"
-            );
-            assert!((smooth[t].z - 1.0).abs() < 1e-6);
+        for (t, p) in smooth.iter().enumerate().take(34).skip(6) {
+            assert!((p.x - 0.01 * t as f32).abs() < 1e-5, "ramp kept at {t}");
+            assert!((p.z - 1.0).abs() < 1e-6);
         }
     }
 
