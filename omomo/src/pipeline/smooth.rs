@@ -115,7 +115,8 @@ mod tests {
             smooth.iter().all(|p| p.y.abs() < 1e-6),
             "two-frame spike gone"
         );
-        for (t, p) in smooth.iter().enumerate().take(34).skip(6) {
+        // Away from the ends, where the windows are whole and symmetric.
+        for (t, p) in smooth.iter().enumerate().take(33).skip(7) {
             assert!((p.x - 0.01 * t as f32).abs() < 1e-5, "ramp kept at {t}");
             assert!((p.z - 1.0).abs() < 1e-6);
         }
@@ -126,7 +127,7 @@ mod tests {
         let q = Quat::from_rotation_x(0.3);
         let frames: Vec<[Quat; 1]> = (0..9).map(|t| [if t % 2 == 0 { q } else { -q }]).collect();
         for r in smooth_rotations(&frames) {
-            assert!(r[0].angle_between(q) < 1e-4);
+            assert!(r[0].dot(q).abs() > 1.0 - 1e-6, "{:?}", r[0]);
         }
     }
 

@@ -245,12 +245,13 @@ async fn canceling_a_running_job_stops_it_promptly_and_a_queued_one_never_runs()
     let runner = TrackSummaryRunner::new(Duration::from_millis(30));
     let h = Harness::new(runner.clone(), |c| c.workers = 1).await;
     let first = h.submit(serde_json::json!({})).await;
-    let second = h.submit(serde_json::json!({})).await;
-    assert_eq!(second.progress.queue_position, Some(2));
     h.wait(&first.id, Duration::from_secs(20), |j| {
         j.state == JobState::Running && j.progress.step > 2
     })
     .await;
+    // With the only worker busy, the next job is first in the queue.
+    let second = h.submit(serde_json::json!({})).await;
+    assert_eq!(second.progress.queue_position, Some(1));
     let canceled = h.state.jobs.cancel(&h.tenant, &second.id).await.unwrap();
     assert!(canceled.done);
     assert_eq!(canceled.job.state, JobState::Canceled);
