@@ -193,7 +193,7 @@ fn main() -> Result<(), Error> {
             }),
         );
     }
-    let written = assemble_bundle(&args.out, "omomo-default-v1", &device)?;
+    let written = assemble_bundle(&args.out, "omomo-default-v2", &device)?;
     report.insert(
         "data".into(),
         serde_json::json!({

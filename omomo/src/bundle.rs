@@ -141,7 +141,7 @@ impl Default for SamplerDefaults {
 /// BPS basis and the synthesis settings.
 #[derive(Debug)]
 pub struct ModelBundle {
-    /// Identifier echoed into every motion (`omomo-default-v1`).
+    /// Identifier echoed into every motion (`omomo-default-v2`).
     pub id: String,
     /// Stage-1 configuration.
     pub stage1_config: DenoiserConfig,
