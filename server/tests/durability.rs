@@ -128,7 +128,7 @@ fn a_second_process_on_the_same_data_dir_does_not_run_a_running_job() {
     let client = Client::new(&first.base, Some(token.clone()));
     let (_, job) = runtime.block_on(upload_and_submit(
         &client,
-        json!({"sampler": "ddim", "steps": 200, "formats": ["json"]}),
+        json!({"sampler": "ddim", "steps": 1000, "formats": ["json"]}),
     ));
     runtime.block_on(client.wait_job(&job, Duration::from_secs(120), |j| j["state"] == "running"));
     // The second process serves the API but cannot take the worker lease
