@@ -7,35 +7,10 @@
 
 mod common;
 
-use std::io::Write;
-
-use common::{Client, TestServer, box_obj, shared_data};
+use common::{Client, TestServer, box_obj, odometry_csv, shared_data, zip_of};
 use reqwest::Method;
 use reqwest::multipart::{Form, Part};
 use serde_json::{Value, json};
-
-/// A Stray Scanner odometry file: `seconds` at 30 Hz, sliding along x.
-fn odometry_csv(seconds: u32) -> Vec<u8> {
-    let mut csv = String::from("timestamp, frame, x, y, z, qx, qy, qz, qw\n");
-    for i in 0..seconds * 30 {
-        let t = 1000.0 + f64::from(i) / 30.0;
-        csv.push_str(&format!(
-            "{t:.6},{i},{:.6},1.0,0.0,1.0,0.0,0.0,0.0\n",
-            f64::from(i) / 300.0
-        ));
-    }
-    csv.into_bytes()
-}
-
-fn zip_of(entries: &[(&str, &[u8])], method: zip::CompressionMethod) -> Vec<u8> {
-    let mut writer = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
-    let options = zip::write::SimpleFileOptions::default().compression_method(method);
-    for (name, bytes) in entries {
-        writer.start_file(*name, options).unwrap();
-        writer.write_all(bytes).unwrap();
-    }
-    writer.finish().unwrap().into_inner()
-}
 
 async fn upload_box(client: &Client) -> String {
     let (status, body) = client

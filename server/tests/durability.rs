@@ -8,36 +8,8 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::{Binary, Client, box_obj, model_present};
+use common::{Binary, Client, box_obj, odometry_csv, require_model};
 use serde_json::{Value, json};
-
-fn require_model() -> bool {
-    if model_present() {
-        return true;
-    }
-    if std::env::var_os("OMOMO_SHARED_DATA").is_some() {
-        panic!(
-            "OMOMO_SHARED_DATA is set but the model bundle {} is missing",
-            common::model_dir().display()
-        );
-    }
-    eprintln!(
-        "skipping: no model bundle at {}",
-        common::model_dir().display()
-    );
-    false
-}
-
-/// A Stray Scanner odometry file: `seconds` at 30 Hz.
-fn odometry_csv(seconds: u32) -> Vec<u8> {
-    let mut csv = String::from("timestamp, frame, x, y, z, qx, qy, qz, qw\n");
-    for i in 0..seconds * 30 {
-        let t = 1000.0 + f64::from(i) / 30.0;
-        let x = (f64::from(i) / 60.0).sin() * 0.5;
-        csv.push_str(&format!("{t:.6},{i},{x:.6},1.0,0.0,1.0,0.0,0.0,0.0\n"));
-    }
-    csv.into_bytes()
-}
 
 async fn upload_and_submit(client: &Client, job: Value) -> (String, String) {
     let (status, capture) = client

@@ -12,10 +12,10 @@
 
 mod common;
 
-use std::io::{Read, Write};
+use std::io::Read;
 use std::time::{Duration, Instant};
 
-use common::{Client, TestServer, box_obj, model_present, shared_data};
+use common::{Client, TestServer, box_obj, odometry_csv, require_model, shared_data, zip_of};
 use reqwest::Method;
 use reqwest::header::{
     CONTENT_DISPOSITION, CONTENT_RANGE, CONTENT_TYPE, ETAG, IF_NONE_MATCH, IF_RANGE, RANGE,
@@ -28,45 +28,6 @@ static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(())
 
 /// Drawn motions per job in the sample test.
 const SAMPLES: u32 = 2;
-
-fn require_model() -> bool {
-    if model_present() {
-        return true;
-    }
-    if std::env::var_os("OMOMO_SHARED_DATA").is_some() {
-        panic!(
-            "OMOMO_SHARED_DATA is set but the model bundle {} is missing",
-            common::model_dir().display()
-        );
-    }
-    eprintln!(
-        "skipping: no model bundle at {}",
-        common::model_dir().display()
-    );
-    false
-}
-
-/// A Stray Scanner odometry file: `seconds` at 30 Hz, swaying along x.
-fn odometry_csv(seconds: u32) -> Vec<u8> {
-    let mut csv = String::from("timestamp, frame, x, y, z, qx, qy, qz, qw\n");
-    for i in 0..seconds * 30 {
-        let t = 1000.0 + f64::from(i) / 30.0;
-        let x = (f64::from(i) / 60.0).sin() * 0.5;
-        csv.push_str(&format!("{t:.6},{i},{x:.6},1.0,0.0,1.0,0.0,0.0,0.0\n"));
-    }
-    csv.into_bytes()
-}
-
-fn zip_of(entries: &[(&str, &[u8])]) -> Vec<u8> {
-    let mut writer = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
-    let options = zip::write::SimpleFileOptions::default()
-        .compression_method(zip::CompressionMethod::Deflated);
-    for (name, bytes) in entries {
-        writer.start_file(*name, options).unwrap();
-        writer.write_all(bytes).unwrap();
-    }
-    writer.finish().unwrap().into_inner()
-}
 
 /// A real sample as uploaded: upload file name and bytes.
 struct Sample {
@@ -95,10 +56,13 @@ fn real_samples() -> Vec<Sample> {
         shared_data("arkit-samples/ios_logger/ARposes.txt"),
         shared_data("arkit-samples/ios_logger/Frames.txt"),
     ) {
-        let bytes = zip_of(&[
-            ("export/ARposes.txt", &poses),
-            ("export/Frames.txt", &frames),
-        ]);
+        let bytes = zip_of(
+            &[
+                ("export/ARposes.txt", &poses),
+                ("export/Frames.txt", &frames),
+            ],
+            zip::CompressionMethod::Deflated,
+        );
         samples.push(Sample {
             name: "ios_logger_export.zip",
             bytes,
@@ -119,7 +83,7 @@ fn real_samples() -> Vec<Sample> {
             .collect();
         samples.push(Sample {
             name: "polycam_export.zip",
-            bytes: zip_of(&entries),
+            bytes: zip_of(&entries, zip::CompressionMethod::Deflated),
         });
     }
     samples

@@ -12,6 +12,45 @@ use reqwest::multipart::{Form, Part};
 use serde_json::Value;
 use server::{Server, ServerConfig};
 
+/// Whether the shipped model bundle is there; a missing bundle skips the
+/// test quietly, or fails it when `OMOMO_SHARED_DATA` is set (CI).
+pub fn require_model() -> bool {
+    if model_present() {
+        return true;
+    }
+    if std::env::var_os("OMOMO_SHARED_DATA").is_some() {
+        panic!(
+            "OMOMO_SHARED_DATA is set but the model bundle {} is missing",
+            model_dir().display()
+        );
+    }
+    eprintln!("skipping: no model bundle at {}", model_dir().display());
+    false
+}
+
+/// A Stray Scanner odometry file: `seconds` at 30 Hz, swaying along x.
+pub fn odometry_csv(seconds: u32) -> Vec<u8> {
+    let mut csv = String::from("timestamp, frame, x, y, z, qx, qy, qz, qw\n");
+    for i in 0..seconds * 30 {
+        let t = 1000.0 + f64::from(i) / 30.0;
+        let x = (f64::from(i) / 60.0).sin() * 0.5;
+        csv.push_str(&format!("{t:.6},{i},{x:.6},1.0,0.0,1.0,0.0,0.0,0.0\n"));
+    }
+    csv.into_bytes()
+}
+
+/// A zip archive of `entries`, every one stored with `method`.
+pub fn zip_of(entries: &[(&str, &[u8])], method: zip::CompressionMethod) -> Vec<u8> {
+    use std::io::Write;
+    let mut writer = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
+    let options = zip::write::SimpleFileOptions::default().compression_method(method);
+    for (name, bytes) in entries {
+        writer.start_file(*name, options).unwrap();
+        writer.write_all(bytes).unwrap();
+    }
+    writer.finish().unwrap().into_inner()
+}
+
 /// The workspace's shipped model bundle.
 pub fn model_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/default")
