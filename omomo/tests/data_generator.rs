@@ -4,7 +4,9 @@
 //! The mocap-driven tests read `shared/data/mocap` in place; they skip
 //! quietly when it is missing unless `OMOMO_SHARED_DATA` is set.
 
-use std::path::PathBuf;
+mod mocap_support;
+use mocap_support::mocap_dir;
+
 use std::sync::OnceLock;
 
 use glam::{Quat, Vec3};
@@ -13,20 +15,6 @@ use omomo::data::generate::{GeneratorConfig, body};
 use omomo::data::mocap::{SourceMotion, retarget};
 use omomo::data::pcg::Pcg32;
 use omomo::data::{Generator, ObjectKind, SequenceSpec, Verb};
-
-fn mocap_dir() -> Option<PathBuf> {
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/mocap"
-    ));
-    if dir.join("cmu_bvh/131_01.bvh").exists() {
-        Some(dir)
-    } else if std::env::var_os("OMOMO_SHARED_DATA").is_some() {
-        panic!("OMOMO_SHARED_DATA is set but {} is missing", dir.display());
-    } else {
-        None
-    }
-}
 
 fn generator() -> Option<&'static Generator> {
     static GEN: OnceLock<Option<Generator>> = OnceLock::new();

@@ -1,25 +1,14 @@
 //! Dataset folders: what is saved loads back (to the file format's rounding),
 //! with splits, kinds and verbs; bad manifests are rejected with context.
 
+mod mocap_support;
+use mocap_support::mocap_dir;
+
 use std::path::PathBuf;
 
 use omomo::data::generate::GeneratorConfig;
 use omomo::data::store::{load_dataset, save_dataset};
 use omomo::data::{DataError, Generator, ObjectKind, Split, SplitConfig};
-
-fn mocap_dir() -> Option<PathBuf> {
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/mocap"
-    ));
-    if dir.join("cmu_bvh/131_01.bvh").exists() {
-        Some(dir)
-    } else if std::env::var_os("OMOMO_SHARED_DATA").is_some() {
-        panic!("OMOMO_SHARED_DATA is set but {} is missing", dir.display());
-    } else {
-        None
-    }
-}
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("omomo-{name}-{}", std::process::id()));

@@ -2,26 +2,13 @@
 //! zero error and full contact agreement, the no-learning baseline is worse
 //! but finite, and the table names every row.
 
-use std::path::PathBuf;
+mod mocap_support;
+use mocap_support::mocap_dir;
 
 use omomo::data::generate::GeneratorConfig;
 use omomo::data::store::save_dataset;
 use omomo::data::{Generator, ObjectKind, Split, SplitConfig};
 use omomo::eval::{Baseline, GroundTruth, Method, run_eval};
-
-fn mocap_dir() -> Option<PathBuf> {
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/mocap"
-    ));
-    if dir.join("cmu_bvh/131_01.bvh").exists() {
-        Some(dir)
-    } else if std::env::var_os("OMOMO_SHARED_DATA").is_some() {
-        panic!("OMOMO_SHARED_DATA is set but {} is missing", dir.display());
-    } else {
-        None
-    }
-}
 
 #[test]
 fn ground_truth_scores_zero_and_the_baseline_does_not() {

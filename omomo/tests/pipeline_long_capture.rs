@@ -5,7 +5,10 @@
 //! joint step stays within the clip's own frame-to-frame motion (at most 1.25 × its
 //! 99th-percentile step away from the seams; unsmoothed seams jumped ~7×).
 
-use std::path::{Path, PathBuf};
+mod mocap_support;
+use mocap_support::mocap_dir;
+
+use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 use burn::prelude::Device;
@@ -15,20 +18,6 @@ use omomo::data::{Generator, ObjectKind};
 use omomo::pipeline::{Progress, Stage, SynthesisOptions, synthesize};
 use omomo::sampler::SamplerKind;
 use omomo::windows::WindowPlan;
-
-fn mocap_dir() -> Option<PathBuf> {
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/mocap"
-    ));
-    if dir.join("cmu_bvh/131_01.bvh").exists() {
-        Some(dir)
-    } else if std::env::var_os("OMOMO_SHARED_DATA").is_some() {
-        panic!("OMOMO_SHARED_DATA is set but {} is missing", dir.display());
-    } else {
-        None
-    }
-}
 
 fn shipped_model() -> ModelBundle {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/default");
