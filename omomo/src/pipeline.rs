@@ -359,16 +359,6 @@ impl Context<'_> {
             .iter()
             .map(|p| to_canonical.pose(*p))
             .collect();
-        let bps = self.encoder.encode(&canonical)?;
-        progress(report(Stage::Bps, 1, 1));
-        let d_cond = bundle.stage1_config.d_cond_raw();
-        let mut cond1 = vec![0f32; model_frames * d_cond]; // [W, 3 + 3072], zero padding
-        for t in 0..frames {
-            let row = &mut cond1[t * d_cond..(t + 1) * d_cond];
-            row[..3].copy_from_slice(&bps.centroids[t].to_array());
-            row[3..].copy_from_slice(&bps.features[t * bps.feature_dim..(t + 1) * bps.feature_dim]);
-        }
-        let cond1 = repeat_rows(&cond1, samples, [model_frames, d_cond], self.device); // [S, W, 3075]
         let frame_mask = (frames < model_frames).then(|| {
             let row: Vec<f32> = (0..model_frames)
                 .map(|t| if t < frames { 1.0 } else { 0.0 })
@@ -403,10 +393,13 @@ impl Context<'_> {
                         .normalize_hands(to_canonical.point(l), to_canonical.point(r));
                     row[t * HAND_DIM..(t + 1) * HAND_DIM].copy_from_slice(&canonical);
                 }
+                progress(report(Stage::Bps, 1, 1));
                 progress(report(Stage::Stage1, 1, 1));
                 row.repeat(samples) // [S, W, 6]
             }
             None => {
+                let cond1 = self.stage1_condition(&canonical)?; // [S, W, 3075]
+                progress(report(Stage::Bps, 1, 1));
                 let encoded1 = bundle.stage1.encode_condition(cond1);
                 let hands = self.sample(
                     &bundle.stage1,
@@ -528,6 +521,26 @@ impl Context<'_> {
             }
         }
         Ok(result)
+    }
+
+    /// The raw stage-1 condition of one window, zero-padded and repeated
+    /// per sample: BPS centroid (3) and features (3072) per frame.
+    fn stage1_condition(&self, canonical: &[(Quat, Vec3)]) -> Result<Tensor<3>, PipelineError> {
+        let (samples, model_frames) = (self.options.samples, self.plan.window_len);
+        let bps = self.encoder.encode(canonical)?;
+        let d_cond = self.bundle.stage1_config.d_cond_raw();
+        let mut cond = vec![0f32; model_frames * d_cond]; // [W, 3 + 3072], zero padding
+        for t in 0..canonical.len() {
+            let row = &mut cond[t * d_cond..(t + 1) * d_cond];
+            row[..3].copy_from_slice(&bps.centroids[t].to_array());
+            row[3..].copy_from_slice(&bps.features[t * bps.feature_dim..(t + 1) * bps.feature_dim]);
+        }
+        Ok(repeat_rows(
+            &cond,
+            samples,
+            [model_frames, d_cond],
+            self.device,
+        ))
     }
 
     /// The plan of windows `0..k`, to stitch what is done so far.

@@ -11,7 +11,7 @@ use motion_format::{
 
 use super::{
     Context, PipelineError, WindowResult, per_window, smooth, stitch, stitch_positions,
-    stitch_rotations,
+    stitch_rotations, wrap,
 };
 use crate::canon::CanonFrame;
 use crate::data::kin::{Pose, two_bone_ik};
@@ -144,10 +144,6 @@ fn reach_palms(
         two_bone_ik(skeleton, &mut pose, *arm, wrist_target, pole);
     }
     pose.global
-}
-
-fn wrap(points: &[Vec3]) -> Vec<[Vec3; 1]> {
-    points.iter().map(|p| [*p]).collect()
 }
 
 /// The request echoed into the motion's metadata.
