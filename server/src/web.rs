@@ -57,21 +57,33 @@ where
         .layer(axum::middleware::map_response(revalidate))
 }
 
-/// `web/` next to the working directory if it holds the app, else next to
-/// the workspace the binary was built in (searched upwards from the
-/// binary's path, then the crate's source directory).
+/// `web/` of this checkout: next to the working directory if it holds the
+/// app, else next to the workspace the binary was built in
+/// ([`checkout_path`]).
 pub fn default_web_dir() -> PathBuf {
-    let has_app = |dir: &Path| dir.join("app").join("index.html").is_file();
-    let relative = Path::new("web");
-    if has_app(relative) {
+    checkout_path(Path::new("web"), |dir| {
+        dir.join("app").join("index.html").is_file()
+    })
+}
+
+/// `relative` (a path of this repository, such as `web` or
+/// `models/default`) where `usable` holds: under the working directory,
+/// else under an ancestor of the running binary (a `target/` inside the
+/// checkout), else under the crate's source checkout.
+pub fn checkout_path(relative: &Path, usable: impl Fn(&Path) -> bool) -> PathBuf {
+    if usable(relative) {
         return relative.to_path_buf();
     }
     let from_exe = std::env::current_exe().ok().and_then(|exe| {
         exe.ancestors()
-            .map(|dir| dir.join("web"))
-            .find(|candidate| has_app(candidate))
+            .map(|dir| dir.join(relative))
+            .find(|candidate| usable(candidate))
     });
-    from_exe.unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("web"))
+    from_exe.unwrap_or_else(|| {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .join(relative)
+    })
 }
 
 /// `GET /`: the page, read on every request so edits show at once.
