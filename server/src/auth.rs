@@ -18,11 +18,11 @@ use axum::extract::FromRequestParts;
 use axum::http::header::AUTHORIZATION;
 use axum::http::request::Parts;
 use sha2::{Digest, Sha256};
-use sqlx::SqlitePool;
 
 use crate::AppState;
-use crate::db;
+use crate::db::{self, Db};
 use crate::error::AppError;
+use crate::with_db;
 
 /// The tenant of unauthenticated requests in development mode.
 pub const DEV_TENANT: &str = "dev";
@@ -38,14 +38,14 @@ pub struct Tenant(pub String);
 /// polling clients cost one hash, not one query, per request.
 #[derive(Debug)]
 pub struct Authenticator {
-    db: SqlitePool,
+    db: Db,
     dev: bool,
     cache: Mutex<HashMap<String, (String, Instant)>>,
 }
 
 impl Authenticator {
     /// Checks tokens in `db`; `dev` lets requests without a token through.
-    pub fn new(db: SqlitePool, dev: bool) -> Self {
+    pub fn new(db: Db, dev: bool) -> Self {
         Self {
             db,
             dev,
@@ -73,11 +73,11 @@ impl Authenticator {
         if let Some(tenant) = self.cached(&digest) {
             return Ok(Tenant(tenant));
         }
-        let tenant: Option<String> =
-            sqlx::query_scalar("SELECT tenant FROM api_tokens WHERE token_sha256 = ?")
-                .bind(&digest)
-                .fetch_optional(&self.db)
-                .await?;
+        const SQL: &str = "SELECT tenant FROM api_tokens WHERE token_sha256 = $1";
+        let tenant: Option<String> = with_db!(&self.db, pool => sqlx::query_scalar(SQL)
+            .bind(&digest)
+            .fetch_optional(pool)
+            .await?);
         let tenant = tenant.ok_or_else(|| unauthorized("unknown API token"))?;
         if let Ok(mut cache) = self.cache.lock() {
             if cache.len() > 10_000 {
@@ -152,11 +152,7 @@ pub enum TokenError {
 }
 
 /// Creates a token called `name` for `tenant` and returns it (once).
-pub async fn create_token(
-    db: &SqlitePool,
-    name: &str,
-    tenant: &str,
-) -> Result<NewToken, TokenError> {
+pub async fn create_token(db: &Db, name: &str, tenant: &str) -> Result<NewToken, TokenError> {
     for (field, value) in [("name", name), ("tenant", tenant)] {
         let ok = (1..=64).contains(&value.len())
             && value
@@ -173,16 +169,18 @@ pub async fn create_token(
     getrandom::fill(&mut secret).map_err(|e| TokenError::Random(e.to_string()))?;
     let token = format!("omomo_{}", hex(&secret));
     let id = format!("tok_{}", db::new_ulid());
-    let result = sqlx::query(
-        "INSERT INTO api_tokens (id, name, tenant, token_sha256, created_at_ms) VALUES (?, ?, ?, ?, ?)",
-    )
-    .bind(&id)
-    .bind(name)
-    .bind(tenant)
-    .bind(sha256_hex(token.as_bytes()))
-    .bind(db::now_ms())
-    .execute(db)
-    .await;
+    const SQL: &str = "INSERT INTO api_tokens (id, name, tenant, token_sha256, created_at_ms) \
+                       VALUES ($1, $2, $3, $4, $5)";
+    let digest = sha256_hex(token.as_bytes());
+    let result = with_db!(db, pool => sqlx::query(SQL)
+        .bind(&id)
+        .bind(name)
+        .bind(tenant)
+        .bind(&digest)
+        .bind(db::now_ms())
+        .execute(pool)
+        .await
+        .map(|_| ()));
     match result {
         Ok(_) => Ok(NewToken { id, token }),
         Err(sqlx::Error::Database(e)) if e.is_unique_violation() => Err(TokenError::NameTaken {
@@ -219,7 +217,7 @@ mod tests {
         let new = create_token(&pool, "ci", "acme").await.unwrap();
         assert!(new.token.starts_with("omomo_") && new.token.len() == 6 + 64);
         let stored: String = sqlx::query_scalar("SELECT token_sha256 FROM api_tokens")
-            .fetch_one(&pool)
+            .fetch_one(pool.as_sqlite().unwrap())
             .await
             .unwrap();
         assert_ne!(stored, new.token);

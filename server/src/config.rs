@@ -29,6 +29,15 @@ pub struct ServerConfig {
     pub workers: usize,
     /// Directory of the model bundle served as model `default`.
     pub model_dir: PathBuf,
+    /// The database of tenants, tokens, jobs and the queue:
+    /// `postgres://USER:PASSWORD@HOST:PORT/DATABASE` for a server shared by
+    /// several API and worker processes; `None` for the embedded SQLite file
+    /// `omomo.db` in `data_dir`.
+    pub database_url: Option<String>,
+    /// Where uploads and outputs are stored: `s3://BUCKET/PREFIX` (S3 or
+    /// any S3-compatible store; credentials and endpoint from the `AWS_*`
+    /// variables), `file:///DIR`, or `None` for `objects/` in `data_dir`.
+    pub storage_url: Option<String>,
     /// The web app's directory (`web/`, holding `app/index.html`), served
     /// at `/`; `None` serves the API only.
     pub web_dir: Option<PathBuf>,
@@ -46,6 +55,8 @@ impl Default for ServerConfig {
             dev: false,
             workers: 1,
             model_dir: PathBuf::from("models/default"),
+            database_url: None,
+            storage_url: None,
             web_dir: None,
             limits: LimitsConfig::default(),
             queue: QueueConfig::default(),
@@ -241,6 +252,11 @@ impl ServerConfig {
                     var: var.clone(),
                     message: format!("expected a value like {slot}, got {value:?}"),
                 })?;
+            } else if let [key] = path.as_slice()
+                && OPTIONAL_TEXT_KEYS.contains(&key.as_str())
+            {
+                // Unset optional keys are absent from the defaults' table.
+                table.insert(key.clone(), toml::Value::String(value));
             }
         }
         let config: ServerConfig =
@@ -280,6 +296,10 @@ impl ServerConfig {
         Ok(())
     }
 }
+
+/// Top-level keys whose default is `None` and whose value is text, settable
+/// from `OMOMO_<KEY>`.
+const OPTIONAL_TEXT_KEYS: &[&str] = &["database_url", "storage_url", "web_dir"];
 
 fn merge(base: &mut toml::Table, over: toml::Table) {
     for (key, value) in over {
@@ -360,6 +380,23 @@ mod tests {
         assert!(matches!(err, ConfigError::File { .. }), "{err}");
         assert!(err.to_string().contains("x.toml"), "{err}");
         assert!(err.to_string().contains("wokers"), "{err}");
+    }
+
+    #[test]
+    fn optional_keys_are_set_from_the_environment() {
+        let config = ServerConfig::from_layers(
+            None,
+            env(&[
+                ("OMOMO_DATABASE_URL", "postgres://db/omomo"),
+                ("OMOMO_STORAGE_URL", "s3://bucket/prefix"),
+                ("OMOMO_WEB_DIR", "/opt/omomo/web"),
+            ]),
+        )
+        .unwrap();
+        assert_eq!(config.database_url.as_deref(), Some("postgres://db/omomo"));
+        assert_eq!(config.storage_url.as_deref(), Some("s3://bucket/prefix"));
+        assert_eq!(config.web_dir, Some(PathBuf::from("/opt/omomo/web")));
+        assert_eq!(ServerConfig::default().database_url, None);
     }
 
     #[test]

@@ -110,6 +110,14 @@ pub async fn respond(
         RangeRequest::Unsatisfiable => Err(AppError::RangeNotSatisfiable { size: output.bytes }),
         RangeRequest::Full => {
             let bytes = store.get(&key).await?;
+            // The store may be another node's S3 bucket: serve only what the
+            // worker wrote.
+            if crate::auth::sha256_hex(&bytes) != output.sha256 {
+                return Err(AppError::internal(format!(
+                    "stored output {} does not match its recorded SHA-256",
+                    output.object_key
+                )));
+            }
             builder
                 .status(StatusCode::OK)
                 .header(header::CONTENT_LENGTH, bytes.len())

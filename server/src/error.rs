@@ -241,8 +241,30 @@ impl IntoResponse for AppError {
 
 impl From<sqlx::Error> for AppError {
     fn from(err: sqlx::Error) -> Self {
-        Self::internal(err)
+        match err {
+            // The database is restarting or unreachable: the client may try
+            // again, nothing was lost.
+            sqlx::Error::Io(_) | sqlx::Error::PoolTimedOut | sqlx::Error::PoolClosed => {
+                Self::Unavailable {
+                    code: "database_unavailable",
+                    detail: "the database is not reachable right now; try again shortly".into(),
+                }
+            }
+            sqlx::Error::Database(e) if is_transient_database_error(e.code().as_deref()) => {
+                Self::Unavailable {
+                    code: "database_unavailable",
+                    detail: "the database is restarting; try again shortly".into(),
+                }
+            }
+            other => Self::internal(other),
+        }
     }
+}
+
+/// PostgreSQL SQLSTATEs of a server shutting down or starting up (class 57P)
+/// and of lost connections (class 08).
+fn is_transient_database_error(code: Option<&str>) -> bool {
+    code.is_some_and(|c| c.starts_with("57P") || c.starts_with("08"))
 }
 
 impl From<object_store::Error> for AppError {

@@ -23,6 +23,10 @@ enum Command {
     Inspect(cli::inspect::Args),
     /// Run the capture server (HTTP API, job queue, model).
     Serve(cli::serve::Args),
+    /// Run a worker-only node on a shared PostgreSQL queue.
+    Worker(cli::worker::Args),
+    /// Exit 0 when a node's health endpoint answers 200 (for containers).
+    Healthcheck(cli::healthcheck::Args),
     /// Generate the procedural interaction dataset for training and evaluation.
     Data(cli::data::Args),
     /// Train one stage of a model on a dataset (CPU, resumable).
@@ -49,6 +53,8 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Inspect(args) => cli::inspect::run(args),
         Command::Serve(args) => cli::serve::run(args),
+        Command::Worker(args) => cli::worker::run(args),
+        Command::Healthcheck(args) => cli::healthcheck::run(args),
         Command::Synth(args) => cli::synth::run(args),
         Command::Data(args) => cli::data::run(args),
         Command::Train(args) => cli::train::run(args),

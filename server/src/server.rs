@@ -6,7 +6,6 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
-use sqlx::SqlitePool;
 use tokio::net::TcpListener;
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
@@ -14,7 +13,7 @@ use tokio::task::JoinHandle;
 use crate::auth::Authenticator;
 use crate::captures::CaptureService;
 use crate::config::{ConfigError, ServerConfig};
-use crate::db::{self, DbError};
+use crate::db::{self, Db, DbError};
 use crate::jobs::executor::Executor;
 use crate::jobs::live::{LiveJobs, StopReason};
 use crate::jobs::queue;
@@ -29,7 +28,7 @@ pub struct AppState {
     /// The configuration the server started with.
     pub config: Arc<ServerConfig>,
     /// The database.
-    pub db: SqlitePool,
+    pub db: Db,
     /// Uploads and outputs.
     pub store: BlobStore,
     /// Token checks.
@@ -90,8 +89,14 @@ impl Server {
             path: config.data_dir.clone(),
             source,
         })?;
-        let pool = db::open(&config.data_dir).await?;
-        let store = BlobStore::local(&config.data_dir)?;
+        let pool = db::connect(&config.data_dir, config.database_url.as_deref()).await?;
+        let store = BlobStore::open(&config.data_dir, config.storage_url.as_deref())?;
+        tracing::info!(
+            database = pool.backend(),
+            storage = config.storage_url.as_deref().unwrap_or("data directory"),
+            workers = config.workers,
+            "data stores open"
+        );
         let live = Arc::new(LiveJobs::default());
         let metrics = Arc::new(Metrics::default());
         let config = Arc::new(config);
@@ -120,6 +125,7 @@ impl Server {
         let worker = (config.workers > 0).then(|| {
             let executor = Arc::new(Executor {
                 db: pool.clone(),
+                owner: format!("run-{}-{}", std::process::id(), db::new_ulid()),
                 store,
                 live: live.clone(),
                 runner,
@@ -157,6 +163,21 @@ impl Server {
         signal: impl Future<Output = ()> + Send + 'static,
     ) -> Result<(), StartError> {
         let router = crate::routes::app(self.state());
+        let served = axum::serve(listener, router)
+            .with_graceful_shutdown(signal)
+            .await;
+        self.shutdown().await;
+        served.map_err(StartError::Serve)
+    }
+
+    /// Like [`Self::serve`], with only the operational routes (a worker
+    /// node: `omomo worker`).
+    pub async fn serve_ops(
+        self,
+        listener: TcpListener,
+        signal: impl Future<Output = ()> + Send + 'static,
+    ) -> Result<(), StartError> {
+        let router = crate::routes::ops_app(self.state());
         let served = axum::serve(listener, router)
             .with_graceful_shutdown(signal)
             .await;

@@ -72,6 +72,48 @@ impl BlobStore {
         ObjectPath::from(format!("jobs/{job_id}/sample-{sample}.{}", format.ext()))
     }
 
+    /// The store `url` names (`s3://BUCKET/PREFIX`, `file:///DIR`), or the
+    /// local store under `data_dir` when `url` is `None`. S3 credentials,
+    /// region and endpoint come from the standard `AWS_*` variables
+    /// (`AWS_ENDPOINT` and `AWS_ALLOW_HTTP=true` for a local S3-compatible
+    /// server).
+    pub fn open(data_dir: &Path, url: Option<&str>) -> Result<Self, object_store::Error> {
+        let Some(url) = url else {
+            return Self::local(data_dir);
+        };
+        let generic = |message: String| object_store::Error::Generic {
+            store: "storage URL",
+            source: message.into(),
+        };
+        if let Some(rest) = url.strip_prefix("s3://") {
+            let (bucket, prefix) = rest.split_once('/').unwrap_or((rest, ""));
+            if bucket.is_empty() {
+                return Err(generic(format!(
+                    "{url:?} names no bucket; use s3://BUCKET/PREFIX"
+                )));
+            }
+            let s3 = object_store::aws::AmazonS3Builder::from_env()
+                .with_bucket_name(bucket)
+                .build()?;
+            let prefix = prefix.trim_matches('/');
+            return Ok(if prefix.is_empty() {
+                Self::new(Arc::new(s3))
+            } else {
+                Self::new(Arc::new(object_store::prefix::PrefixStore::new(s3, prefix)))
+            });
+        }
+        if let Some(dir) = url.strip_prefix("file://") {
+            std::fs::create_dir_all(dir).map_err(|source| object_store::Error::Generic {
+                store: "LocalFileSystem",
+                source: Box::new(source),
+            })?;
+            return Ok(Self::new(Arc::new(LocalFileSystem::new_with_prefix(dir)?)));
+        }
+        Err(generic(format!(
+            "{url:?}: use s3://BUCKET/PREFIX or file:///DIR (or leave it out for the data directory)"
+        )))
+    }
+
     /// Stores `bytes` at `key`, replacing what was there.
     pub async fn put(&self, key: &ObjectPath, bytes: Bytes) -> Result<(), object_store::Error> {
         self.inner.put(key, PutPayload::from(bytes)).await?;
@@ -143,5 +185,18 @@ mod tests {
         ));
         store.delete_prefix("jobs/never-existed").await.unwrap();
         store.probe().await.unwrap();
+    }
+
+    #[test]
+    fn storage_urls_are_checked() {
+        let dir = tempfile::tempdir().unwrap();
+        let shared = dir.path().join("shared");
+        let url = format!("file://{}", shared.display());
+        BlobStore::open(dir.path(), Some(&url)).unwrap();
+        assert!(shared.is_dir());
+        for bad in ["ftp://x/y", "s3:///prefix", "objects"] {
+            let err = BlobStore::open(dir.path(), Some(bad)).unwrap_err();
+            assert!(err.to_string().contains("s3://BUCKET"), "{bad}: {err}");
+        }
     }
 }

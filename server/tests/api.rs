@@ -648,8 +648,11 @@ async fn twenty_concurrent_uploads_and_jobs_lose_nothing() {
     server.stop().await;
 }
 
-async fn sqlx_count(db: &sqlx::SqlitePool, sql: &'static str) -> i64 {
-    sqlx::query_scalar(sql).fetch_one(db).await.unwrap()
+async fn sqlx_count(db: &server::db::Db, sql: &'static str) -> i64 {
+    sqlx::query_scalar(sql)
+        .fetch_one(db.as_sqlite().unwrap())
+        .await
+        .unwrap()
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -665,7 +668,7 @@ async fn health_metrics_and_openapi_need_no_token() {
             .as_array()
             .unwrap()
             .iter()
-            .any(|c| c == "database: ok")
+            .any(|c| c == "database: ok (sqlite)")
     );
     let (status, doc) = anonymous.get_json("/openapi.json").await;
     assert_eq!(status, 200);

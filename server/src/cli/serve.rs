@@ -1,7 +1,8 @@
 //! `omomo serve [--addr 127.0.0.1:8080] [--data-dir ./omomo-data] [--dev]
-//! [--workers N] [--config omomo.toml] [--model-dir DIR]`: the capture
-//! server. Configuration layers, later winning: built-in defaults, the TOML
-//! file, `OMOMO_*` variables, flags.
+//! [--workers N] [--queue postgres://…] [--storage s3://BUCKET/PREFIX]
+//! [--config omomo.toml] [--model-dir DIR]`: the capture server.
+//! Configuration layers, later winning: built-in defaults, the TOML file,
+//! `OMOMO_*` variables, flags.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -17,27 +18,48 @@ pub struct Args {
     /// Address to listen on (port 0 picks a free port).
     #[arg(long)]
     addr: Option<SocketAddr>,
-    /// Directory of the database and stored files (created if missing).
-    #[arg(long)]
-    data_dir: Option<PathBuf>,
     /// Allow requests without a token (loopback addresses only).
     #[arg(long)]
     dev: bool,
-    /// Jobs run at the same time (0: accept jobs, run none).
+    /// The web app's directory (default: `web/` of this checkout).
+    #[arg(long)]
+    web_dir: Option<PathBuf>,
+    #[command(flatten)]
+    common: NodeArgs,
+}
+
+/// Flags that `omomo serve` and `omomo worker` share.
+#[derive(clap::Args)]
+pub struct NodeArgs {
+    /// Directory of the embedded database and stored files (created if
+    /// missing).
+    #[arg(long)]
+    data_dir: Option<PathBuf>,
+    /// Jobs run at the same time by this process (`serve --workers 0`: an
+    /// API node that accepts jobs and runs none).
     #[arg(long)]
     workers: Option<usize>,
+    /// The shared database and job queue, `postgres://USER:PASSWORD@HOST/DB`
+    /// (default: the SQLite file in the data directory). Also
+    /// `OMOMO_DATABASE_URL`.
+    #[arg(long, value_name = "URL")]
+    queue: Option<String>,
+    /// Where uploads and outputs are stored, `s3://BUCKET/PREFIX` (AWS_*
+    /// variables give credentials and endpoint) or `file:///DIR` (default:
+    /// the data directory). Also `OMOMO_STORAGE_URL`.
+    #[arg(long, value_name = "URL")]
+    storage: Option<String>,
     /// TOML configuration file (keys as in `ServerConfig`).
     #[arg(long, env = "OMOMO_CONFIG")]
     config: Option<PathBuf>,
     /// Model bundle served as model `default`.
     #[arg(long)]
     model_dir: Option<PathBuf>,
-    /// The web app's directory (default: `web/` of this checkout).
-    #[arg(long)]
-    web_dir: Option<PathBuf>,
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+/// The configuration from the layers (defaults, file, environment) and the
+/// shared flags.
+pub fn node_config(args: NodeArgs) -> anyhow::Result<ServerConfig> {
     let file = match &args.config {
         Some(path) => Some((
             path.clone(),
@@ -46,15 +68,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => None,
     };
     let mut config = ServerConfig::from_layers(file, std::env::vars())?;
-    if let Some(addr) = args.addr {
-        config.addr = addr;
-    }
     if let Some(dir) = args.data_dir {
         config.data_dir = dir;
     }
-    config.dev |= args.dev;
     if let Some(workers) = args.workers {
         config.workers = workers;
+    }
+    if let Some(url) = args.queue {
+        config.database_url = Some(url);
+    }
+    if let Some(url) = args.storage {
+        config.storage_url = Some(url);
     }
     match args.model_dir {
         Some(dir) => config.model_dir = dir,
@@ -63,6 +87,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         None => {}
     }
+    Ok(config)
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let mut config = node_config(args.common)?;
+    if let Some(addr) = args.addr {
+        config.addr = addr;
+    }
+    config.dev |= args.dev;
     if let Some(dir) = args.web_dir {
         config.web_dir = Some(dir);
     }
@@ -93,7 +126,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     })
 }
 
-async fn shutdown_signal() {
+/// Completes on Ctrl-C or SIGTERM.
+pub async fn shutdown_signal() {
     let ctrl_c = async {
         let _ = tokio::signal::ctrl_c().await;
     };

@@ -1,5 +1,6 @@
-//! `omomo token create --name NAME [--tenant TENANT] [--data-dir DIR]`:
-//! creates an API token and prints it once (only its SHA-256 is stored).
+//! `omomo token create --name NAME [--tenant TENANT] [--data-dir DIR]
+//! [--queue postgres://…]`: creates an API token and prints it once (only
+//! its SHA-256 is stored).
 
 use std::path::PathBuf;
 
@@ -26,6 +27,10 @@ enum TokenCommand {
         /// The server's data directory.
         #[arg(long, env = "OMOMO_DATA_DIR", default_value = "omomo-data")]
         data_dir: PathBuf,
+        /// The shared PostgreSQL database, as given to `serve --queue`
+        /// (default: the SQLite file in the data directory).
+        #[arg(long, env = "OMOMO_DATABASE_URL", value_name = "URL")]
+        queue: Option<String>,
     },
 }
 
@@ -34,6 +39,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         name,
         tenant,
         data_dir,
+        queue,
     } = args.command;
     let tenant = tenant.unwrap_or_else(|| name.clone());
     let runtime = tokio::runtime::Builder::new_current_thread()
@@ -41,9 +47,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .build()
         .context("starting the async runtime")?;
     let token = runtime.block_on(async {
-        std::fs::create_dir_all(&data_dir)
-            .with_context(|| format!("creating {}", data_dir.display()))?;
-        let db = server::db::open(&data_dir).await?;
+        if queue.is_none() {
+            std::fs::create_dir_all(&data_dir)
+                .with_context(|| format!("creating {}", data_dir.display()))?;
+        }
+        let db = server::db::connect(&data_dir, queue.as_deref()).await?;
         let token = server::auth::create_token(&db, &name, &tenant).await?;
         db.close().await;
         anyhow::Ok(token)

@@ -22,8 +22,10 @@ use crate::error::AppError;
 use crate::jobs::live::JobEvent;
 use crate::jobs::service::JobService;
 
-/// How often the stream re-reads the job even without events.
-const RESYNC_EVERY: Duration = Duration::from_secs(5);
+/// How often the stream re-reads the job even without events: the progress
+/// of a job that runs in another process (a worker node) arrives this way,
+/// from the row its run updates every second.
+const RESYNC_EVERY: Duration = Duration::from_secs(1);
 
 /// The event stream of job `id`; 404 if the tenant has no such job.
 pub async fn stream(

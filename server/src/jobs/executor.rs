@@ -10,19 +10,19 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use apalis::prelude::BoxDynError;
-use sqlx::SqlitePool;
 use tracing::Instrument;
 
 use crate::api::{JobProgress, JobState};
 use crate::captures::{self, ingest};
 use crate::config::{LimitsConfig, QueueConfig};
-use crate::db;
+use crate::db::{self, Db};
 use crate::jobs::live::{LiveJob, LiveJobs, StopReason};
-use crate::jobs::queue::{Interrupted, TransientFailure};
+use crate::jobs::queue::{self, Interrupted, TransientFailure};
 use crate::jobs::rows::{self, JobRow, StoredProgress};
 use crate::jobs::runner::{JobRunner, RunError, RunInput, RunOutput, RunProgress};
 use crate::metrics::Metrics;
 use crate::store::BlobStore;
+use crate::with_db;
 
 /// How often a running job's progress is written to the database and its
 /// `cancel_requested` flag read back.
@@ -43,7 +43,9 @@ enum Outcome {
 /// Everything a job run needs; shared by all runs of the process.
 pub struct Executor {
     /// The database.
-    pub db: SqlitePool,
+    pub db: Db,
+    /// This process's name in run leases (`synthesis_jobs.run_owner`).
+    pub owner: String,
     /// Uploads and outputs.
     pub store: BlobStore,
     /// Running jobs of this process.
@@ -125,20 +127,42 @@ impl Executor {
                 .map_err(|e| transient(e.to_string()))?;
             return Ok(Some(()));
         }
-        let started = sqlx::query(
+        // The claim: a job runs only where it is queued, or running under a
+        // lease that this process holds or that has expired (its worker
+        // died). SQLite has one process, so any other owner is dead.
+        let now = db::now_ms();
+        let lease_cutoff = match self.db {
+            Db::Sqlite(_) => i64::MAX,
+            Db::Postgres(_) => now - queue::run_lease(&self.queue).as_millis() as i64,
+        };
+        let started = with_db!(&self.db, pool => sqlx::query(
             "UPDATE synthesis_jobs SET state = 'running', attempts = attempts + 1, \
-             started_at_ms = COALESCE(started_at_ms, ?) \
-             WHERE id = ? AND state IN ('queued', 'running') AND cancel_requested = 0",
+             started_at_ms = COALESCE(started_at_ms, $1), run_owner = $3, run_seen_ms = $1 \
+             WHERE id = $2 AND cancel_requested = 0 AND (state = 'queued' OR (state = 'running' \
+             AND (run_owner IS NULL OR run_owner = $3 OR run_seen_ms IS NULL OR run_seen_ms < $4)))",
         )
-        .bind(db::now_ms())
+        .bind(now)
         .bind(job_id)
-        .execute(&self.db)
+        .bind(&self.owner)
+        .bind(lease_cutoff)
+        .execute(pool)
         .await
-        .map_err(|e| transient(e.to_string()))?
-        .rows_affected();
+        .map(|r| r.rows_affected()))
+        .map_err(|e| transient(e.to_string()))?;
         if started == 0 {
-            // Canceled between the read and the update.
-            return Ok(Some(()));
+            return match rows::load(&self.db, job_id).await {
+                // Another live process runs it: leave the task for later, in
+                // case that process dies before it finishes.
+                Ok(Some(current))
+                    if current.state == JobState::Running && !current.cancel_requested =>
+                {
+                    Err(transient(format!(
+                        "job {job_id} is running in another worker process"
+                    )))
+                }
+                // Canceled or finished between the read and the update.
+                _ => Ok(Some(())),
+            };
         }
         self.metrics.record_job_start();
         self.live.announce(job_id, JobState::Running);
@@ -168,7 +192,7 @@ impl Executor {
             }) as BoxDynError),
             _ => Ok(Some(())),
         };
-        self.finish(&row, outcome, t0.elapsed())
+        self.finish_retrying(&row, outcome, t0.elapsed())
             .await
             .map_err(|e| transient(e.to_string()))?;
         drop(guard);
@@ -273,16 +297,25 @@ impl Executor {
                     job.request_stop(StopReason::Timeout);
                 }
                 _ = tick.tick() => {
+                    // Persist progress, renew the run lease, and read back
+                    // cancel requests made through any API process.
                     let progress = StoredProgress::from_wire(&job.progress());
-                    let cancel: Result<i64, _> = sqlx::query_scalar(
-                        "UPDATE synthesis_jobs SET progress_json = ? WHERE id = ? RETURNING cancel_requested",
+                    let progress = serde_json::to_string(&progress).unwrap_or_default();
+                    let cancel: Result<Option<i64>, _> = with_db!(&self.db, pool => sqlx::query_scalar(
+                        "UPDATE synthesis_jobs SET progress_json = $1, run_seen_ms = $2 \
+                         WHERE id = $3 AND run_owner = $4 RETURNING cancel_requested",
                     )
-                    .bind(serde_json::to_string(&progress).unwrap_or_default())
+                    .bind(&progress)
+                    .bind(db::now_ms())
                     .bind(&row.id)
-                    .fetch_one(&self.db)
-                    .await;
-                    if matches!(cancel, Ok(1)) {
-                        job.request_stop(StopReason::Canceled);
+                    .bind(&self.owner)
+                    .fetch_optional(pool)
+                    .await);
+                    match cancel {
+                        Ok(Some(1)) => job.request_stop(StopReason::Canceled),
+                        Ok(Some(_)) => {}
+                        Ok(None) => tracing::warn!(job = %row.id, "the run lease was taken over by another worker"),
+                        Err(e) => tracing::debug!(job = %row.id, error = %e, "progress not persisted"),
                     }
                 }
             }
@@ -301,11 +334,43 @@ impl Executor {
         self.live.report(&row.id, job, wire_progress(&p));
     }
 
+    /// [`Self::finish`], retried with backoff for up to a minute: a
+    /// database that restarts while a job ends does not cost the run.
+    async fn finish_retrying(
+        &self,
+        row: &JobRow,
+        outcome: Outcome,
+        ran: Duration,
+    ) -> Result<(), sqlx::Error> {
+        let give_up = Instant::now() + Duration::from_secs(60);
+        let mut delay = Duration::from_millis(200);
+        loop {
+            match self.finish_ref(row, &outcome, ran).await {
+                Ok(()) => return Ok(()),
+                Err(e) if Instant::now() + delay < give_up => {
+                    tracing::warn!(job = %row.id, error = %e, "recording the outcome failed; retrying");
+                    tokio::time::sleep(delay).await;
+                    delay = (delay * 2).min(Duration::from_secs(5));
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
     /// Writes the outcome (and outputs) of a run.
     async fn finish(
         &self,
         row: &JobRow,
         outcome: Outcome,
+        ran: Duration,
+    ) -> Result<(), sqlx::Error> {
+        self.finish_ref(row, &outcome, ran).await
+    }
+
+    async fn finish_ref(
+        &self,
+        row: &JobRow,
+        outcome: &Outcome,
         ran: Duration,
     ) -> Result<(), sqlx::Error> {
         let now = db::now_ms();
@@ -317,7 +382,7 @@ impl Executor {
                 .map(|job| StoredProgress::from_wire(&job.progress()))
                 .unwrap_or_else(|| row.progress.clone())
         };
-        let (state, code, message, progress) = match &outcome {
+        let (state, code, message, progress) = match outcome {
             Outcome::Succeeded(_) => (
                 JobState::Succeeded,
                 None,
@@ -340,47 +405,52 @@ impl Executor {
             Outcome::Interrupted => (JobState::Queued, None, None, StoredProgress::queued()),
         };
         let finished_at = state.is_terminal().then_some(now);
-        let mut tx = self.db.begin().await?;
-        if let Outcome::Succeeded(outputs) = &outcome {
-            for o in outputs {
-                let key = BlobStore::output_key(&row.id, o.sample, o.format);
-                sqlx::query(
-                    "INSERT OR REPLACE INTO job_outputs (job_id, format, sample, object_key, bytes, sha256) \
-                     VALUES (?, ?, ?, ?, ?, ?)",
-                )
-                .bind(&row.id)
-                .bind(o.format.ext())
-                .bind(i64::from(o.sample))
-                .bind(key.as_ref())
-                .bind(o.bytes.len() as i64)
-                .bind(crate::auth::sha256_hex(&o.bytes))
-                .execute(&mut *tx)
-                .await?;
+        let progress = serde_json::to_string(&progress).unwrap_or_default();
+        with_db!(&self.db, pool => {
+            let mut tx = pool.begin().await?;
+            if let Outcome::Succeeded(outputs) = outcome {
+                for o in outputs {
+                    let key = BlobStore::output_key(&row.id, o.sample, o.format);
+                    sqlx::query(
+                        "INSERT INTO job_outputs (job_id, format, sample, object_key, bytes, sha256) \
+                         VALUES ($1, $2, $3, $4, $5, $6) ON CONFLICT (job_id, format, sample) DO UPDATE \
+                         SET object_key = excluded.object_key, bytes = excluded.bytes, sha256 = excluded.sha256",
+                    )
+                    .bind(&row.id)
+                    .bind(o.format.ext())
+                    .bind(i64::from(o.sample))
+                    .bind(key.as_ref())
+                    .bind(o.bytes.len() as i64)
+                    .bind(crate::auth::sha256_hex(&o.bytes))
+                    .execute(&mut *tx)
+                    .await?;
+                }
             }
-        }
-        sqlx::query(
-            "UPDATE synthesis_jobs SET state = ?, error_code = COALESCE(?, error_code), \
-             error_message = COALESCE(?, error_message), progress_json = ?, finished_at_ms = ? \
-             WHERE id = ? AND state NOT IN ('succeeded', 'failed', 'canceled')",
-        )
-        .bind(state.as_str())
-        .bind(code)
-        .bind(message)
-        .bind(serde_json::to_string(&progress).unwrap_or_default())
-        .bind(finished_at)
-        .bind(&row.id)
-        .execute(&mut *tx)
-        .await?;
-        if state == JobState::Succeeded {
-            // A success clears the transient error of an earlier attempt.
             sqlx::query(
-                "UPDATE synthesis_jobs SET error_code = NULL, error_message = NULL WHERE id = ?",
+                "UPDATE synthesis_jobs SET state = $1, error_code = COALESCE($2, error_code), \
+                 error_message = COALESCE($3, error_message), progress_json = $4, finished_at_ms = $5, \
+                 run_owner = NULL \
+                 WHERE id = $6 AND state NOT IN ('succeeded', 'failed', 'canceled')",
             )
+            .bind(state.as_str())
+            .bind(code)
+            .bind(message.as_deref())
+            .bind(&progress)
+            .bind(finished_at)
             .bind(&row.id)
             .execute(&mut *tx)
             .await?;
-        }
-        tx.commit().await?;
+            if state == JobState::Succeeded {
+                // A success clears the transient error of an earlier attempt.
+                sqlx::query(
+                    "UPDATE synthesis_jobs SET error_code = NULL, error_message = NULL WHERE id = $1",
+                )
+                .bind(&row.id)
+                .execute(&mut *tx)
+                .await?;
+            }
+            tx.commit().await?;
+        });
         if state.is_terminal() {
             self.metrics.record_job(state.as_str(), ran);
         }

@@ -1,18 +1,28 @@
-//! The durable queue: apalis 1.0 on its SQLite backend, in the server's
-//! database file.
+//! The durable queue: apalis 1.0 on its SQLite backend (in the server's
+//! database file) or its PostgreSQL backend (shared by many processes).
 //!
 //! A job is pushed in the same transaction that inserts its `synthesis_jobs` row, with
 //! the job's ULID as apalis task id, so a job is queued if and only if it
 //! exists. One apalis worker (named [`WORKER_NAME`]) runs up to `workers`
 //! tasks at once and heartbeats every `queue.heartbeat_interval_s`.
 //!
-//! Leases: a task being run is locked by the worker's name. If the process
-//! dies (kill -9), the worker stops heartbeating; when the server starts
-//! again, apalis refuses to register the name until one heartbeat period has
-//! passed since the last beat (so two live processes can never hold it),
-//! then re-queues every task the dead incarnation held, and the job runs
-//! again from the start. [`spawn_worker`] retries registration until then,
-//! and once registered marks the dead incarnation's `running` jobs queued.
+//! Leases: a task being run is locked by the worker's name. On SQLite the
+//! name is fixed ([`WORKER_NAME`]): if the process dies (kill -9), the
+//! worker stops heartbeating; when the server starts again, apalis refuses
+//! to register the name until one heartbeat period has passed since the last
+//! beat (so two live processes can never hold it), then re-queues every task
+//! the dead incarnation held, and the job runs again from the start.
+//! [`spawn_worker`] retries registration until then, and once registered
+//! marks the dead incarnation's `running` jobs queued.
+//!
+//! On PostgreSQL every process has its own name (host, pid, a ULID), so any
+//! number of worker processes share the queue. When one dies, the others'
+//! heartbeats re-queue its tasks once it has missed two beats, and a sweep
+//! ([`requeue_orphans`], every heartbeat) shows its `running` jobs as queued
+//! again once their run lease (`synthesis_jobs.run_seen_ms`, renewed every
+//! second by the run) has expired. The run lease is also what keeps a job
+//! from running twice: a run starts only by claiming the row (see
+//! [`crate::jobs::executor`]).
 //!
 //! Retries: the executor returns an error only for transient failures;
 //! apalis' retry layer runs the task again after an exponential backoff.
@@ -27,14 +37,16 @@ use std::time::Duration;
 use apalis::layers::retry::HasherRng;
 use apalis::layers::retry::backoff::{ExponentialBackoffMaker, MakeBackoff};
 use apalis::prelude::*;
+use apalis_postgres::PostgresStorage;
 use apalis_sqlite::SqliteStorage;
 use serde::{Deserialize, Serialize};
-use sqlx::{Sqlite, SqlitePool, Transaction};
+use sqlx::{Postgres, Sqlite, Transaction};
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 use ulid::Ulid;
 
 use crate::config::QueueConfig;
+use crate::db::{self, Db};
 use crate::error::AppError;
 use crate::jobs::executor::Executor;
 use crate::jobs::live::LiveJobs;
@@ -42,7 +54,8 @@ use crate::jobs::live::LiveJobs;
 /// apalis queue (its `job_type` column) of synthesis jobs.
 pub const QUEUE: &str = "omomo.synthesis";
 
-/// The apalis worker name; its heartbeat row is the process's lease.
+/// The apalis worker name on SQLite; its heartbeat row is the process's
+/// lease.
 pub const WORKER_NAME: &str = "omomo-worker";
 
 /// apalis' own attempt cap. It is only a backstop: the executor decides when
@@ -75,24 +88,69 @@ pub struct TransientFailure {
     pub message: String,
 }
 
-/// Queues job `job_id` (whose ULID is `ulid`) inside `tx`.
-pub async fn enqueue(
-    tx: &mut Transaction<'_, Sqlite>,
-    ulid: Ulid,
-    job_id: &str,
-) -> Result<(), AppError> {
-    let payload = serde_json::to_vec(&SynthesisTask {
+/// Pushing a job onto the queue inside the transaction that creates it, so
+/// that a job is queued if and only if it exists.
+pub trait Enqueue {
+    /// Queues job `job_id` (whose ULID is `ulid`).
+    fn enqueue(
+        &mut self,
+        ulid: Ulid,
+        job_id: &str,
+    ) -> impl Future<Output = Result<(), AppError>> + Send;
+}
+
+fn task_payload(job_id: &str) -> Result<Vec<u8>, AppError> {
+    serde_json::to_vec(&SynthesisTask {
         job_id: job_id.to_owned(),
     })
-    .map_err(AppError::internal)?;
-    let task = TaskBuilder::new(payload)
-        .task_id(TaskId::from_ulid(ulid))
-        .max_attempts(APALIS_MAX_ATTEMPTS)
-        .idempotency_key(job_id)
-        .build();
-    apalis_sqlite::queries::push_tasks(&mut **tx, QUEUE, &[task])
-        .await
-        .map_err(AppError::internal)
+    .map_err(AppError::internal)
+}
+
+impl Enqueue for Transaction<'_, Sqlite> {
+    async fn enqueue(&mut self, ulid: Ulid, job_id: &str) -> Result<(), AppError> {
+        let task = TaskBuilder::new(task_payload(job_id)?)
+            .task_id(TaskId::from_ulid(ulid))
+            .max_attempts(APALIS_MAX_ATTEMPTS)
+            .idempotency_key(job_id)
+            .build();
+        apalis_sqlite::queries::push_tasks(&mut **self, QUEUE, &[task])
+            .await
+            .map_err(AppError::internal)
+    }
+}
+
+impl Enqueue for Transaction<'_, Postgres> {
+    async fn enqueue(&mut self, ulid: Ulid, job_id: &str) -> Result<(), AppError> {
+        let task = TaskBuilder::new(task_payload(job_id)?)
+            .task_id(TaskId::from_ulid(ulid))
+            .max_attempts(APALIS_MAX_ATTEMPTS)
+            .idempotency_key(job_id)
+            .build();
+        apalis_postgres::queries::push_tasks(&mut **self, QUEUE, vec![task])
+            .await
+            .map_err(AppError::internal)
+    }
+}
+
+/// The apalis worker name of this process: fixed on SQLite, unique per
+/// process on PostgreSQL.
+pub fn worker_name(db: &Db) -> String {
+    match db {
+        Db::Sqlite(_) => WORKER_NAME.to_owned(),
+        Db::Postgres(_) => {
+            let host = std::fs::read_to_string("/etc/hostname")
+                .ok()
+                .map(|h| h.trim().to_owned())
+                .filter(|h| !h.is_empty())
+                .or_else(|| std::env::var("HOSTNAME").ok())
+                .unwrap_or_else(|| "host".into());
+            format!(
+                "{WORKER_NAME}-{host}-{}-{}",
+                std::process::id(),
+                db::new_ulid()
+            )
+        }
+    }
 }
 
 /// Every failure the executor reports is worth a retry except a shutdown.
@@ -110,57 +168,70 @@ async fn run_task(
     executor.run(&task.job_id, attempt.current()).await
 }
 
-/// Marks `running` jobs that no run of this process holds as queued. Called
-/// once the worker holds the lease, so such rows are left over from a
-/// process that died; their tasks were re-queued by apalis at registration.
-async fn requeue_orphans(pool: &SqlitePool, live: &LiveJobs) -> Result<(), apalis_sqlite::Error> {
-    let running: Vec<String> =
-        sqlx::query_scalar("SELECT id FROM synthesis_jobs WHERE state = 'running'")
-            .fetch_all(pool)
-            .await?;
+/// Marks `running` jobs as queued that no run of this process holds and,
+/// when `lease_cutoff_ms` is given, whose run lease was last renewed before
+/// it: their worker died (its task is, or will be, re-queued by apalis).
+/// On SQLite (one process) it runs once the worker holds the lease, without
+/// a cutoff; on PostgreSQL at every heartbeat.
+pub async fn requeue_orphans(
+    db: &Db,
+    live: &LiveJobs,
+    lease_cutoff_ms: Option<i64>,
+) -> Result<(), sqlx::Error> {
+    let cutoff = lease_cutoff_ms.unwrap_or(i64::MAX);
+    let running: Vec<String> = crate::with_db!(db, pool => sqlx::query_scalar(
+        "SELECT id FROM synthesis_jobs WHERE state = 'running' \
+         AND (run_seen_ms IS NULL OR run_seen_ms < $1)",
+    )
+    .bind(cutoff)
+    .fetch_all(pool)
+    .await?);
     for id in running.iter().filter(|id| live.get(id).is_none()) {
-        sqlx::query(
-            "UPDATE synthesis_jobs SET state = 'queued', progress_json = NULL WHERE id = ? AND state = 'running'",
+        crate::with_db!(db, pool => sqlx::query(
+            "UPDATE synthesis_jobs SET state = 'queued', progress_json = NULL \
+             WHERE id = $1 AND state = 'running' AND (run_seen_ms IS NULL OR run_seen_ms < $2)",
         )
         .bind(id)
+        .bind(cutoff)
         .execute(pool)
-        .await?;
+        .await
+        .map(|_| ())?);
         tracing::info!(job = %id, "re-queued a job of a dead worker");
     }
     Ok(())
 }
 
+/// How long a run lease lasts without renewal: as long as apalis waits
+/// before it re-queues a silent worker's tasks.
+pub fn run_lease(config: &QueueConfig) -> Duration {
+    Duration::from_secs(2 * config.heartbeat_interval_s.max(1))
+}
+
 /// Starts the worker; it runs until `shutdown` becomes true and every run
 /// in flight has ended.
 pub fn spawn_worker(
-    pool: SqlitePool,
+    db: Db,
     executor: Arc<Executor>,
     config: QueueConfig,
     workers: usize,
     shutdown: watch::Receiver<bool>,
 ) -> JoinHandle<()> {
+    let name = worker_name(&db);
+    if let Db::Postgres(_) = db {
+        tokio::spawn(sweep_orphans(
+            db.clone(),
+            executor.clone(),
+            config.clone(),
+            shutdown.clone(),
+        ));
+    }
     tokio::spawn(async move {
+        tracing::info!(worker = %name, backend = db.backend(), workers, "job worker starting");
         let mut first = true;
         loop {
             if *shutdown.borrow() {
                 return;
             }
-            let storage_config = apalis_sqlite::Config::default()
-                .queue(QUEUE)
-                .batch_size(1)
-                .heartbeat_interval(Duration::from_secs(config.heartbeat_interval_s))
-                .missed_heartbeats(2);
-            let backend = SqliteStorage::<SynthesisTask>::new(&pool)
-                .with_config(storage_config)
-                .after_start({
-                    let live = executor.live.clone();
-                    move |storage| {
-                        let pool = storage.pool().clone();
-                        let live = live.clone();
-                        async move { requeue_orphans(&pool, &live).await }
-                    }
-                })
-                .poll_with_interval(Duration::from_millis(config.poll_interval_ms));
             let backoff = ExponentialBackoffMaker::new(
                 Duration::from_millis(config.retry_backoff_min_ms),
                 Duration::from_millis(config.retry_backoff_max_ms.max(config.retry_backoff_min_ms)),
@@ -174,24 +245,72 @@ pub fn spawn_worker(
             let policy = RetryPolicy::retries(config.retries)
                 .with_backoff(backoff.make_backoff())
                 .retry_if(is_retryable);
-            let worker = WorkerBuilder::new(WORKER_NAME)
-                .backend(backend)
-                .concurrency(workers.max(1))
-                .retry(policy)
-                .data(executor.clone())
-                .build(run_task);
             let mut stop = shutdown.clone();
             let signal = async move {
                 let _ = stop.wait_for(|s| *s).await;
                 Ok::<(), std::io::Error>(())
             };
-            match worker.run_until(signal).await {
+            let heartbeat = Duration::from_secs(config.heartbeat_interval_s);
+            let poll = Duration::from_millis(config.poll_interval_ms);
+            let result = match &db {
+                Db::Sqlite(pool) => {
+                    let storage_config = apalis_sqlite::Config::default()
+                        .queue(QUEUE)
+                        .batch_size(1)
+                        .heartbeat_interval(heartbeat)
+                        .missed_heartbeats(2);
+                    let backend = SqliteStorage::<SynthesisTask>::new(pool)
+                        .with_config(storage_config)
+                        .after_start({
+                            let live = executor.live.clone();
+                            let db = db.clone();
+                            move |_| {
+                                let live = live.clone();
+                                let db = db.clone();
+                                async move {
+                                    requeue_orphans(&db, &live, None)
+                                        .await
+                                        .map_err(apalis_sqlite::Error::from)
+                                }
+                            }
+                        })
+                        .poll_with_interval(poll);
+                    WorkerBuilder::new(name.as_str())
+                        .backend(backend)
+                        .concurrency(workers.max(1))
+                        .retry(policy)
+                        .data(executor.clone())
+                        .build(run_task)
+                        .run_until(signal)
+                        .await
+                }
+                Db::Postgres(pool) => {
+                    let storage_config = apalis_postgres::Config::default()
+                        .queue(QUEUE)
+                        .batch_size(1)
+                        .heartbeat_interval(heartbeat)
+                        .missed_heartbeats(2);
+                    let backend = PostgresStorage::<SynthesisTask>::new(pool)
+                        .with_config(storage_config)
+                        .poll_with_interval(poll);
+                    WorkerBuilder::new(name.as_str())
+                        .backend(backend)
+                        .concurrency(workers.max(1))
+                        .retry(policy)
+                        .data(executor.clone())
+                        .build(run_task)
+                        .run_until(signal)
+                        .await
+                }
+            };
+            match result {
                 Ok(()) => return,
                 Err(e) => {
                     // Most often: the previous process's lease has not
-                    // expired yet (WORKER_ALREADY_EXISTS). Try again.
+                    // expired yet (WORKER_ALREADY_EXISTS), or the database
+                    // is restarting. Try again.
                     if first {
-                        tracing::info!(error = %e, "job worker waiting for its lease");
+                        tracing::info!(error = %e, "job worker waiting for its lease or the database");
                     } else {
                         tracing::debug!(error = %e, "job worker not started yet");
                     }
@@ -205,4 +324,25 @@ pub fn spawn_worker(
             }
         }
     })
+}
+
+/// PostgreSQL: every heartbeat, shows the jobs of dead workers as queued.
+async fn sweep_orphans(
+    db: Db,
+    executor: Arc<Executor>,
+    config: QueueConfig,
+    mut shutdown: watch::Receiver<bool>,
+) {
+    let mut tick = tokio::time::interval(Duration::from_secs(config.heartbeat_interval_s.max(1)));
+    let lease = run_lease(&config).as_millis() as i64;
+    loop {
+        tokio::select! {
+            _ = tick.tick() => {}
+            _ = shutdown.wait_for(|s| *s) => return,
+        }
+        let cutoff = db::now_ms() - lease;
+        if let Err(e) = requeue_orphans(&db, &executor.live, Some(cutoff)).await {
+            tracing::debug!(error = %e, "orphan sweep failed; trying again at the next heartbeat");
+        }
+    }
 }

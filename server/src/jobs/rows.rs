@@ -2,13 +2,12 @@
 //! workers make. Every query that a client can reach filters on the tenant.
 
 use serde::{Deserialize, Serialize};
-use sqlx::sqlite::SqliteRow;
-use sqlx::{Row, SqliteExecutor};
 
 use crate::api::{JobError, JobProgress, JobResponse, JobState, OutputFormat, OutputLink};
-use crate::db;
+use crate::db::{self, Db, DbRow};
 use crate::error::AppError;
 use crate::jobs::spec::JobSpec;
+use crate::with_db;
 
 /// Columns of [`JobRow`], in the order [`JobRow::from_row`] reads them.
 pub const JOB_COLUMNS: &str = "id, tenant, capture_id, state, spec_json, progress_json, \
@@ -102,16 +101,16 @@ pub struct JobRow {
 
 impl JobRow {
     /// Reads a row selected with [`JOB_COLUMNS`].
-    pub fn from_row(row: &SqliteRow) -> Result<Self, AppError> {
-        let state: String = row.try_get("state")?;
-        let spec: String = row.try_get("spec_json")?;
-        let progress: Option<String> = row.try_get("progress_json")?;
-        let code: Option<String> = row.try_get("error_code")?;
-        let message: Option<String> = row.try_get("error_message")?;
+    pub fn from_row(row: &impl DbRow) -> Result<Self, AppError> {
+        let state = row.text("state")?;
+        let spec = row.text("spec_json")?;
+        let progress = row.opt_text("progress_json")?;
+        let code = row.opt_text("error_code")?;
+        let message = row.opt_text("error_message")?;
         Ok(Self {
-            id: row.try_get("id")?,
-            tenant: row.try_get("tenant")?,
-            capture_id: row.try_get("capture_id")?,
+            id: row.text("id")?,
+            tenant: row.text("tenant")?,
+            capture_id: row.text("capture_id")?,
             state: JobState::parse(&state)
                 .ok_or_else(|| AppError::internal(format!("job row has state {state:?}")))?,
             spec: serde_json::from_str(&spec).map_err(AppError::internal)?,
@@ -119,12 +118,12 @@ impl JobRow {
                 Some(p) => serde_json::from_str(&p).map_err(AppError::internal)?,
                 None => StoredProgress::queued(),
             },
-            cancel_requested: row.try_get::<i64, _>("cancel_requested")? != 0,
-            attempts: row.try_get::<i64, _>("attempts")? as u32,
+            cancel_requested: row.int("cancel_requested")? != 0,
+            attempts: row.int("attempts")? as u32,
             error: code.zip(message),
-            created_at_ms: row.try_get("created_at_ms")?,
-            started_at_ms: row.try_get("started_at_ms")?,
-            finished_at_ms: row.try_get("finished_at_ms")?,
+            created_at_ms: row.int("created_at_ms")?,
+            started_at_ms: row.opt_int("started_at_ms")?,
+            finished_at_ms: row.opt_int("finished_at_ms")?,
         })
     }
 
@@ -190,82 +189,69 @@ pub struct OutputRow {
 }
 
 /// The job `id` of `tenant`, or 404.
-pub async fn load_for_tenant(
-    db: impl SqliteExecutor<'_>,
-    tenant: &str,
-    id: &str,
-) -> Result<JobRow, AppError> {
+pub async fn load_for_tenant(db: &Db, tenant: &str, id: &str) -> Result<JobRow, AppError> {
     let sql = sqlx::AssertSqlSafe(format!(
-        "SELECT {JOB_COLUMNS} FROM synthesis_jobs WHERE id = ? AND tenant = ?"
+        "SELECT {JOB_COLUMNS} FROM synthesis_jobs WHERE id = $1 AND tenant = $2"
     ));
-    let row = sqlx::query(sql)
-        .bind(id)
-        .bind(tenant)
-        .fetch_optional(db)
-        .await?
-        .ok_or_else(|| AppError::not_found("job_not_found", format!("no job {id}")))?;
-    JobRow::from_row(&row)
+    with_db!(db, pool => {
+        let row = sqlx::query(sql)
+            .bind(id)
+            .bind(tenant)
+            .fetch_optional(pool)
+            .await?
+            .ok_or_else(|| AppError::not_found("job_not_found", format!("no job {id}")))?;
+        JobRow::from_row(&row)
+    })
 }
 
 /// The job `id` whoever owns it (workers only).
-pub async fn load(db: impl SqliteExecutor<'_>, id: &str) -> Result<Option<JobRow>, AppError> {
+pub async fn load(db: &Db, id: &str) -> Result<Option<JobRow>, AppError> {
     let sql = sqlx::AssertSqlSafe(format!(
-        "SELECT {JOB_COLUMNS} FROM synthesis_jobs WHERE id = ?"
+        "SELECT {JOB_COLUMNS} FROM synthesis_jobs WHERE id = $1"
     ));
-    match sqlx::query(sql).bind(id).fetch_optional(db).await? {
+    with_db!(db, pool => match sqlx::query(sql).bind(id).fetch_optional(pool).await? {
         Some(row) => Ok(Some(JobRow::from_row(&row)?)),
         None => Ok(None),
-    }
+    })
 }
 
 /// The outputs of job `id`, by format then sample.
-pub async fn outputs(db: impl SqliteExecutor<'_>, id: &str) -> Result<Vec<OutputRow>, AppError> {
-    let rows = sqlx::query(
-        "SELECT format, sample, object_key, bytes, sha256 FROM job_outputs \
-         WHERE job_id = ? ORDER BY sample, format",
-    )
-    .bind(id)
-    .fetch_all(db)
-    .await?;
-    rows.iter()
-        .map(|row| {
-            let format: String = row.try_get("format")?;
-            Ok(OutputRow {
-                format: OutputFormat::from_ext(&format)
-                    .ok_or_else(|| AppError::internal(format!("output format {format:?}")))?,
-                sample: row.try_get::<i64, _>("sample")? as u32,
-                object_key: row.try_get("object_key")?,
-                bytes: row.try_get::<i64, _>("bytes")? as u64,
-                sha256: row.try_get("sha256")?,
-            })
-        })
-        .collect()
+pub async fn outputs(db: &Db, id: &str) -> Result<Vec<OutputRow>, AppError> {
+    const SQL: &str = "SELECT format, sample, object_key, bytes, sha256 FROM job_outputs \
+         WHERE job_id = $1 ORDER BY sample, format";
+    with_db!(db, pool => {
+        let rows = sqlx::query(SQL).bind(id).fetch_all(pool).await?;
+        rows.iter().map(output_from_row).collect()
+    })
+}
+
+fn output_from_row(row: &impl DbRow) -> Result<OutputRow, AppError> {
+    let format = row.text("format")?;
+    Ok(OutputRow {
+        format: OutputFormat::from_ext(&format)
+            .ok_or_else(|| AppError::internal(format!("output format {format:?}")))?,
+        sample: row.int("sample")? as u32,
+        object_key: row.text("object_key")?,
+        bytes: row.int("bytes")? as u64,
+        sha256: row.text("sha256")?,
+    })
 }
 
 /// 1-based position among all queued jobs (in run order), if queued.
-pub async fn queue_position(
-    db: impl SqliteExecutor<'_>,
-    row: &JobRow,
-) -> Result<Option<u64>, AppError> {
+pub async fn queue_position(db: &Db, row: &JobRow) -> Result<Option<u64>, AppError> {
     if row.state != JobState::Queued {
         return Ok(None);
     }
-    let ahead: i64 = sqlx::query_scalar(
-        "SELECT COUNT(*) FROM synthesis_jobs WHERE state = 'queued' AND id <= ?",
-    )
-    .bind(&row.id)
-    .fetch_one(db)
-    .await?;
+    const SQL: &str = "SELECT COUNT(*) FROM synthesis_jobs WHERE state = 'queued' AND id <= $1";
+    let ahead: i64 =
+        with_db!(db, pool => sqlx::query_scalar(SQL).bind(&row.id).fetch_one(pool).await?);
     Ok(Some(ahead.max(1) as u64))
 }
 
 /// Jobs per state, for `/metrics`.
-pub async fn counts_by_state(
-    db: impl SqliteExecutor<'_>,
-) -> Result<Vec<(&'static str, u64)>, AppError> {
-    let rows = sqlx::query("SELECT state, COUNT(*) AS n FROM synthesis_jobs GROUP BY state")
-        .fetch_all(db)
-        .await?;
+pub async fn counts_by_state(db: &Db) -> Result<Vec<(&'static str, u64)>, AppError> {
+    const SQL: &str = "SELECT state, COUNT(*) AS n FROM synthesis_jobs GROUP BY state";
+    let rows: Vec<(String, i64)> = with_db!(db, pool => sqlx::query_as(SQL).fetch_all(pool).await?);
     let mut counts: Vec<(&'static str, u64)> = [
         JobState::Queued,
         JobState::Running,
@@ -276,9 +262,7 @@ pub async fn counts_by_state(
     .into_iter()
     .map(|s| (s.as_str(), 0))
     .collect();
-    for row in rows {
-        let state: String = row.try_get("state")?;
-        let n: i64 = row.try_get("n")?;
+    for (state, n) in rows {
         if let Some(slot) = counts.iter_mut().find(|(s, _)| *s == state) {
             slot.1 = n as u64;
         }

@@ -4,18 +4,17 @@
 
 use std::sync::Arc;
 
-use sqlx::{Row, SqlitePool};
-
 use crate::api::{CreateJobRequest, JobList, JobListQuery, JobResponse, JobState, OutputFormat};
 use crate::auth::{Tenant, sha256_hex};
 use crate::config::{LimitsConfig, QueueConfig};
-use crate::db;
+use crate::db::{self, BeginLocked, Db, DbRow};
 use crate::error::AppError;
 use crate::jobs::live::{LiveJobs, StopReason};
-use crate::jobs::queue;
+use crate::jobs::queue::Enqueue;
 use crate::jobs::rows::{self, JOB_COLUMNS, JobRow, OutputRow, StoredProgress};
 use crate::jobs::runner::JobRunner;
 use crate::jobs::spec::JobSpec;
+use crate::with_db;
 
 /// Longest accepted `Idempotency-Key`, characters.
 const MAX_IDEMPOTENCY_KEY_LEN: usize = 255;
@@ -41,7 +40,7 @@ pub struct CancelOutcome {
 
 /// Job operations on behalf of tenants.
 pub struct JobService {
-    db: SqlitePool,
+    db: Db,
     live: Arc<LiveJobs>,
     runner: Arc<dyn JobRunner>,
     limits: LimitsConfig,
@@ -51,7 +50,7 @@ pub struct JobService {
 impl JobService {
     /// A service over `db`, validating models with `runner`.
     pub fn new(
-        db: SqlitePool,
+        db: Db,
         live: Arc<LiveJobs>,
         runner: Arc<dyn JobRunner>,
         limits: LimitsConfig,
@@ -91,92 +90,98 @@ impl JobService {
         let request_hash = sha256_hex(&serde_json::to_vec(&req).map_err(AppError::internal)?);
         let spec =
             JobSpec::from_request(&req, &self.limits, |m| self.runner.model(m), random_seed()?)?;
-        // IMMEDIATE: the key lookup, the quota count and the insert must see
-        // one consistent database, also under concurrent submits.
-        let mut tx = self.db.begin_with("BEGIN IMMEDIATE").await?;
-        if let Some(key) = idempotency_key {
-            let earlier = sqlx::query(
-                "SELECT request_sha256, job_id FROM idempotency_keys WHERE tenant = ? AND key = ?",
-            )
-            .bind(&tenant.0)
-            .bind(key)
-            .fetch_optional(&mut *tx)
-            .await?;
-            if let Some(earlier) = earlier {
-                let hash: String = earlier.try_get("request_sha256")?;
-                let job_id: String = earlier.try_get("job_id")?;
-                tx.rollback().await?;
-                if hash != request_hash {
-                    return Err(AppError::unprocessable(
-                        "idempotency_key_reused",
-                        "this Idempotency-Key was used with a different request",
-                    ));
-                }
-                let job = self.get(tenant, &job_id).await?;
-                return Ok(Submitted {
-                    job,
-                    created: false,
-                });
-            }
-        }
-        let capture: Option<i64> =
-            sqlx::query_scalar("SELECT 1 FROM captures WHERE id = ? AND tenant = ?")
-                .bind(&req.capture_id)
-                .bind(&tenant.0)
-                .fetch_optional(&mut *tx)
-                .await?;
-        if capture.is_none() {
-            return Err(AppError::not_found(
-                "capture_not_found",
-                format!("no capture {}", req.capture_id),
-            ));
-        }
-        let queued: i64 = sqlx::query_scalar(
-            "SELECT COUNT(*) FROM synthesis_jobs WHERE tenant = ? AND state = 'queued'",
-        )
-        .bind(&tenant.0)
-        .fetch_one(&mut *tx)
-        .await?;
-        if queued >= i64::from(self.limits.max_queued_jobs_per_tenant) {
-            return Err(AppError::TooManyRequests {
-                code: "queue_full",
-                detail: format!(
-                    "{queued} jobs are queued for this tenant, the limit is {}",
-                    self.limits.max_queued_jobs_per_tenant
-                ),
-                retry_after_s: self.queue.retry_after_s,
-            });
-        }
         let ulid = db::new_ulid();
         let id = format!("job_{ulid}");
         let now = db::now_ms();
-        sqlx::query(
-            "INSERT INTO synthesis_jobs (id, tenant, capture_id, state, spec_json, progress_json, created_at_ms) \
-             VALUES (?, ?, ?, 'queued', ?, ?, ?)",
-        )
-        .bind(&id)
-        .bind(&tenant.0)
-        .bind(&req.capture_id)
-        .bind(serde_json::to_string(&spec).map_err(AppError::internal)?)
-        .bind(serde_json::to_string(&StoredProgress::queued()).map_err(AppError::internal)?)
-        .bind(now)
-        .execute(&mut *tx)
-        .await?;
-        if let Some(key) = idempotency_key {
-            sqlx::query(
-                "INSERT INTO idempotency_keys (tenant, key, request_sha256, job_id, created_at_ms) \
-                 VALUES (?, ?, ?, ?, ?)",
+        let spec_json = serde_json::to_string(&spec).map_err(AppError::internal)?;
+        let progress_json =
+            serde_json::to_string(&StoredProgress::queued()).map_err(AppError::internal)?;
+        with_db!(&self.db, pool => {
+            // Locked per tenant: the key lookup, the quota count and the
+            // insert must see one consistent database, also under concurrent
+            // submits from several API processes.
+            let mut tx = pool.begin_locked(&tenant.0).await?;
+            if let Some(key) = idempotency_key {
+                let earlier = sqlx::query(
+                    "SELECT request_sha256, job_id FROM idempotency_keys WHERE tenant = $1 AND key = $2",
+                )
+                .bind(&tenant.0)
+                .bind(key)
+                .fetch_optional(&mut *tx)
+                .await?;
+                if let Some(earlier) = earlier {
+                    let hash = earlier.text("request_sha256")?;
+                    let job_id = earlier.text("job_id")?;
+                    tx.rollback().await?;
+                    if hash != request_hash {
+                        return Err(AppError::unprocessable(
+                            "idempotency_key_reused",
+                            "this Idempotency-Key was used with a different request",
+                        ));
+                    }
+                    let job = self.get(tenant, &job_id).await?;
+                    return Ok(Submitted {
+                        job,
+                        created: false,
+                    });
+                }
+            }
+            let capture: Option<i32> =
+                sqlx::query_scalar("SELECT 1 FROM captures WHERE id = $1 AND tenant = $2")
+                    .bind(&req.capture_id)
+                    .bind(&tenant.0)
+                    .fetch_optional(&mut *tx)
+                    .await?;
+            if capture.is_none() {
+                return Err(AppError::not_found(
+                    "capture_not_found",
+                    format!("no capture {}", req.capture_id),
+                ));
+            }
+            let queued: i64 = sqlx::query_scalar(
+                "SELECT COUNT(*) FROM synthesis_jobs WHERE tenant = $1 AND state = 'queued'",
             )
             .bind(&tenant.0)
-            .bind(key)
-            .bind(&request_hash)
+            .fetch_one(&mut *tx)
+            .await?;
+            if queued >= i64::from(self.limits.max_queued_jobs_per_tenant) {
+                return Err(AppError::TooManyRequests {
+                    code: "queue_full",
+                    detail: format!(
+                        "{queued} jobs are queued for this tenant, the limit is {}",
+                        self.limits.max_queued_jobs_per_tenant
+                    ),
+                    retry_after_s: self.queue.retry_after_s,
+                });
+            }
+            sqlx::query(
+                "INSERT INTO synthesis_jobs (id, tenant, capture_id, state, spec_json, progress_json, created_at_ms) \
+                 VALUES ($1, $2, $3, 'queued', $4, $5, $6)",
+            )
             .bind(&id)
+            .bind(&tenant.0)
+            .bind(&req.capture_id)
+            .bind(&spec_json)
+            .bind(&progress_json)
             .bind(now)
             .execute(&mut *tx)
             .await?;
-        }
-        queue::enqueue(&mut tx, ulid, &id).await?;
-        tx.commit().await?;
+            if let Some(key) = idempotency_key {
+                sqlx::query(
+                    "INSERT INTO idempotency_keys (tenant, key, request_sha256, job_id, created_at_ms) \
+                     VALUES ($1, $2, $3, $4, $5)",
+                )
+                .bind(&tenant.0)
+                .bind(key)
+                .bind(&request_hash)
+                .bind(&id)
+                .bind(now)
+                .execute(&mut *tx)
+                .await?;
+            }
+            tx.enqueue(ulid, &id).await?;
+            tx.commit().await?;
+        });
         self.live.announce(&id, JobState::Queued);
         Ok(Submitted {
             job: self.get(tenant, &id).await?,
@@ -199,21 +204,27 @@ impl JobService {
                 format!("limit must be between 1 and 100, got {limit}"),
             ));
         }
+        // `CAST(… AS TEXT)`: PostgreSQL must know the parameters' type even
+        // when they are NULL.
         let sql = sqlx::AssertSqlSafe(format!(
-            "SELECT {JOB_COLUMNS} FROM synthesis_jobs WHERE tenant = ?1 \
-             AND (?2 IS NULL OR state = ?2) AND (?3 IS NULL OR id < ?3) \
-             ORDER BY id DESC LIMIT ?4"
+            "SELECT {JOB_COLUMNS} FROM synthesis_jobs WHERE tenant = $1 \
+             AND (CAST($2 AS TEXT) IS NULL OR state = $2) \
+             AND (CAST($3 AS TEXT) IS NULL OR id < $3) \
+             ORDER BY id DESC LIMIT $4"
         ));
-        let rows = sqlx::query(sql)
-            .bind(&tenant.0)
-            .bind(query.state.map(JobState::as_str))
-            .bind(query.after.as_deref())
-            .bind(i64::from(limit) + 1)
-            .fetch_all(&self.db)
-            .await?;
+        let rows: Vec<JobRow> = with_db!(&self.db, pool => {
+            let rows = sqlx::query(sql)
+                .bind(&tenant.0)
+                .bind(query.state.map(JobState::as_str))
+                .bind(query.after.as_deref())
+                .bind(i64::from(limit) + 1)
+                .fetch_all(pool)
+                .await?;
+            rows.iter().map(JobRow::from_row).collect::<Result<_, _>>()?
+        });
         let mut items = Vec::with_capacity(rows.len());
         for row in rows.iter().take(limit as usize) {
-            items.push(self.wire(&JobRow::from_row(row)?).await?);
+            items.push(self.wire(row).await?);
         }
         let next_after = (rows.len() > limit as usize)
             .then(|| items.last().map(|j: &JobResponse| j.id.clone()))
@@ -231,20 +242,25 @@ impl JobService {
                 detail: format!("job {id} is already {}", row.state.as_str()),
             });
         }
-        sqlx::query("UPDATE synthesis_jobs SET cancel_requested = 1 WHERE id = ? AND tenant = ?")
+        let now_canceled = with_db!(&self.db, pool => {
+            sqlx::query(
+                "UPDATE synthesis_jobs SET cancel_requested = 1 WHERE id = $1 AND tenant = $2",
+            )
             .bind(id)
             .bind(&tenant.0)
-            .execute(&self.db)
+            .execute(pool)
             .await?;
-        let now_canceled = sqlx::query(
-            "UPDATE synthesis_jobs SET state = 'canceled', finished_at_ms = ? WHERE id = ? AND state = 'queued'",
-        )
-        .bind(db::now_ms())
-        .bind(id)
-        .execute(&self.db)
-        .await?
-        .rows_affected()
-            == 1;
+            sqlx::query(
+                "UPDATE synthesis_jobs SET state = 'canceled', finished_at_ms = $1 \
+                 WHERE id = $2 AND state = 'queued'",
+            )
+            .bind(db::now_ms())
+            .bind(id)
+            .execute(pool)
+            .await?
+            .rows_affected()
+                == 1
+        });
         if now_canceled {
             self.live.announce(id, JobState::Canceled);
         } else if let Some(job) = self.live.get(id) {

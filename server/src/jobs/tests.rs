@@ -383,6 +383,7 @@ async fn a_redelivered_task_waits_for_the_run_in_flight_instead_of_running_twice
     let job = h.submit(serde_json::json!({})).await;
     let executor = Arc::new(crate::jobs::executor::Executor {
         db: h.state.db.clone(),
+        owner: "test-owner".into(),
         store: h.state.store.clone(),
         live: h.state.jobs.live().clone(),
         runner: runner.clone(),

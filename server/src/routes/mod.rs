@@ -98,6 +98,30 @@ pub fn openapi() -> utoipa::openapi::OpenApi {
     routes(&LimitsConfig::default()).split_for_parts().1
 }
 
+/// A worker node's HTTP surface: `/healthz`, `/readyz` and `/metrics` only.
+pub fn ops_app(state: AppState) -> Router {
+    let metrics = state.metrics.clone();
+    let (router, _) = OpenApiRouter::<AppState>::new()
+        .routes(routes!(ops::healthz))
+        .routes(routes!(ops::readyz))
+        .routes(routes!(ops::metrics))
+        .layer(from_fn_with_state(
+            Duration::from_secs(10),
+            middleware::time_limit,
+        ))
+        .split_for_parts();
+    router
+        .fallback(|| async {
+            AppError::not_found(
+                "route_not_found",
+                "this is a worker node: it serves /healthz, /readyz and /metrics only",
+            )
+            .into_response()
+        })
+        .layer(from_fn_with_state(metrics, middleware::observe))
+        .with_state(state)
+}
+
 /// The whole HTTP surface over `state`.
 pub fn app(state: AppState) -> Router {
     let (router, doc) = routes(&state.config.limits).split_for_parts();

@@ -40,10 +40,11 @@ pub async fn readyz(State(state): State<AppState>) -> (StatusCode, Json<Health>)
         }
     };
     check(
-        sqlx::query("SELECT 1")
-            .execute(&state.db)
+        state
+            .db
+            .ping()
             .await
-            .map(|_| "database: ok".into())
+            .map(|_| format!("database: ok ({})", state.db.backend()))
             .map_err(|e| format!("database: {e}")),
     );
     check(

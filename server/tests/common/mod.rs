@@ -3,6 +3,8 @@
 //! sample files and a generated box mesh.
 #![allow(dead_code)]
 
+pub mod services;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
@@ -315,18 +317,25 @@ impl Binary {
     /// Starts `omomo serve` on a random port over `data_dir`, with test
     /// heartbeats, and waits until it prints its address.
     pub fn serve(data_dir: &Path, extra_env: &[(&str, &str)]) -> Self {
+        let mut args: Vec<std::ffi::OsString> = vec!["--workers".into(), "1".into()];
+        args.push("--data-dir".into());
+        args.push(data_dir.into());
+        Self::start("serve", &args, extra_env)
+    }
+
+    /// Starts `omomo SUBCOMMAND --addr 127.0.0.1:0 --model-dir … ARGS` with
+    /// test heartbeats (`serve` or `worker`), and waits until it prints its
+    /// address.
+    pub fn start(
+        subcommand: &str,
+        args: &[std::ffi::OsString],
+        extra_env: &[(&str, &str)],
+    ) -> Self {
         use std::io::{BufRead, BufReader};
         let mut command = Command::new(env!("CARGO_BIN_EXE_omomo"));
         command
-            .args([
-                "serve",
-                "--addr",
-                "127.0.0.1:0",
-                "--workers",
-                "1",
-                "--data-dir",
-            ])
-            .arg(data_dir)
+            .args([subcommand, "--addr", "127.0.0.1:0"])
+            .args(args)
             .arg("--model-dir")
             .arg(model_dir())
             .env("OMOMO_QUEUE__HEARTBEAT_INTERVAL_S", "1")
@@ -337,13 +346,18 @@ impl Binary {
         for (k, v) in extra_env {
             command.env(k, v);
         }
-        let mut child = command.spawn().expect("spawn omomo serve");
+        let mut child = command.spawn().expect("spawn omomo");
         let mut stdout = BufReader::new(child.stdout.take().unwrap());
         let mut line = String::new();
         stdout.read_line(&mut line).unwrap();
         let base = line
             .trim()
             .strip_prefix("omomo listening on ")
+            .or_else(|| {
+                line.trim()
+                    .strip_prefix("omomo worker on ")
+                    .and_then(|rest| rest.split_whitespace().next())
+            })
             .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
             .to_owned();
         Self {
@@ -351,6 +365,19 @@ impl Binary {
             base,
             _stdout: stdout,
         }
+    }
+
+    /// The child's process id.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// SIGTERM, then waits for the graceful shutdown.
+    pub fn terminate(mut self) {
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        let _ = self.child.wait();
     }
 
     /// `omomo token create` against `data_dir`.
