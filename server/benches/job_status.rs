@@ -1,8 +1,15 @@
 //! Load benchmark (report only): `GET /v1/jobs/{id}` while a job runs, and
 //! the job's wall time on an idle server versus under that load.
 //!
-//! `cargo bench -p server --bench job_status [-- CONNECTIONS STEPS [RATE]]`
-//! (RATE: total requests per second; default as fast as possible)
+//! `cargo bench -p server --bench job_status [-- CONNECTIONS STEPS [RATE [split]]]`
+//! (RATE: total requests per second; 0 or absent: as fast as possible)
+//!
+//! `split`: the deployment with a core reserved for the model. The API
+//! server (in this process, `--workers 0`) and the load clients are pinned
+//! to CPU 0; the job runs in an `omomo worker` process on the same data
+//! directory pinned to CPU 1 with one model thread (`RAYON_NUM_THREADS=1`).
+//! Without it, the server runs the job itself on all cores, sharing them
+//! with the load.
 //!
 //! It starts the server in-process on 127.0.0.1 with the real OMOMO runner
 //! and the shipped model, uploads a generated 4 s capture, then:
@@ -79,6 +86,16 @@ async fn run_job(
     }
 }
 
+/// A child process killed when dropped.
+struct KillOnDrop(std::process::Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args()
         .skip(1)
@@ -91,6 +108,16 @@ fn main() {
         .get(2)
         .and_then(|a| a.parse().ok())
         .filter(|r: &f64| *r > 0.0);
+    let split = args.get(3).is_some_and(|a| a == "split");
+    if split {
+        // Before any thread exists, so that every thread inherits it.
+        let pinned = std::process::Command::new("taskset")
+            .args(["-p", "-c", "0", &std::process::id().to_string()])
+            .stdout(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        assert!(pinned, "split mode needs taskset (util-linux)");
+    }
     let model_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/default");
     let runtime = tokio::runtime::Runtime::new().unwrap();
     runtime.block_on(async move {
@@ -98,7 +125,7 @@ fn main() {
         let config = ServerConfig {
             addr: "127.0.0.1:0".parse().unwrap(),
             data_dir: data.path().to_path_buf(),
-            workers: 1,
+            workers: if split { 0 } else { 1 },
             model_dir: model_dir.clone(),
             ..ServerConfig::default()
         };
@@ -106,6 +133,25 @@ fn main() {
         let server = Server::start(config.clone(), runner).await.unwrap();
         let db = server::db::open(data.path()).await.unwrap();
         let token = server::auth::create_token(&db, "bench", "bench").await.unwrap().token;
+        // Split mode: the job runs in a worker process on the other core.
+        let _worker = split.then(|| {
+            use std::io::BufRead;
+            let mut child = std::process::Command::new("taskset")
+                .args(["-c", "1", env!("CARGO_BIN_EXE_omomo"), "worker", "--addr", "127.0.0.1:0", "--workers", "1", "--data-dir"])
+                .arg(data.path())
+                .arg("--model-dir")
+                .arg(&model_dir)
+                .env("RAYON_NUM_THREADS", "1")
+                .env("OMOMO_QUEUE__POLL_INTERVAL_MS", "50")
+                .env("RUST_LOG", "warn")
+                .stdout(std::process::Stdio::piped())
+                .spawn()
+                .expect("spawn omomo worker");
+            let mut line = String::new();
+            std::io::BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+            assert!(line.starts_with("omomo worker on"), "{line:?}");
+            KillOnDrop(child)
+        });
         let listener = tokio::net::TcpListener::bind(config.addr).await.unwrap();
         let base = format!("http://{}", listener.local_addr().unwrap());
         tokio::spawn(server.serve(listener, std::future::pending()));
@@ -201,7 +247,8 @@ fn main() {
         }
         all.sort();
         let paced = rate.map_or("as fast as possible".to_string(), |r| format!("paced at {r:.0} req/s"));
-        println!("GET /v1/jobs/{{id}} with a job running ({connections} connections, {paced}, {:.1} s)", elapsed.as_secs_f64());
+        let mode = if split { "split: API + load on CPU 0, model on CPU 1" } else { "shared cores" };
+        println!("GET /v1/jobs/{{id}} with a job running ({connections} connections, {paced}, {mode}, {:.1} s)", elapsed.as_secs_f64());
         println!("| metric | value |");
         println!("|---|---|");
         println!("| requests | {} ({} errors) |", all.len(), errors);
@@ -211,5 +258,6 @@ fn main() {
         }
         println!("| job wall time, idle (ddim {steps}) | {:.2} s |", idle.as_secs_f64());
         println!("| job wall time under this load (ddim {steps}) | {:.2} s |", loaded.as_secs_f64());
+        println!("| slowdown under load | {:+.1} % |", (loaded.as_secs_f64() / idle.as_secs_f64() - 1.0) * 100.0);
     });
 }

@@ -333,6 +333,20 @@ async fn every_real_sample_runs_to_downloads_or_fails_with_a_reason() {
         let body = json!({"capture_id": capture["id"], "sampler": "ddim", "steps": 2,
             "samples": SAMPLES, "seed": 11});
         let (status, job) = client.post_json("/v1/jobs", &body).await;
+        if frames < 30 {
+            // Too short for the model: refused at submit, before any queueing.
+            assert_eq!(status, 422, "{}: {job}", sample.name);
+            assert_eq!(job["code"], "capture_too_short", "{job}");
+            let detail = job["detail"].as_str().unwrap();
+            assert!(detail.contains(&format!("{frames} frames")), "{detail}");
+            failed += 1;
+            eprintln!(
+                "{}: {frames} frames, refused in {:?}",
+                sample.name,
+                t0.elapsed()
+            );
+            continue;
+        }
         assert_eq!(status, 202, "{}: {job}", sample.name);
         let id = job_id(&job);
         let sse = tokio::spawn(read_events(client.clone(), id.clone()));
@@ -347,28 +361,6 @@ async fn every_real_sample_runs_to_downloads_or_fails_with_a_reason() {
         assert_eq!(last.event, "job", "the stream ends with the final job");
         assert_eq!(last.data, polled, "SSE and polling agree on the result");
         assert_eq!(polled["attempts"], 1, "{}: {polled}", sample.name);
-        if frames < 30 {
-            // Too short for the model: a permanent failure, never retried.
-            assert_eq!(polled["state"], "failed", "{}: {polled}", sample.name);
-            assert_eq!(polled["error"]["code"], "capture_too_short", "{polled}");
-            let message = polled["error"]["message"].as_str().unwrap();
-            assert!(message.contains(&format!("{frames} frames")), "{message}");
-            assert!(polled["outputs"].as_array().unwrap().is_empty());
-            let (status, problem) = client
-                .get_json(&format!("/v1/jobs/{id}/outputs/json"))
-                .await;
-            assert_eq!(
-                (status, problem["code"].as_str()),
-                (409, Some("job_not_succeeded"))
-            );
-            failed += 1;
-            eprintln!(
-                "{}: {frames} frames, failed in {:?}",
-                sample.name,
-                t0.elapsed()
-            );
-            continue;
-        }
         assert_eq!(polled["state"], "succeeded", "{}: {polled}", sample.name);
         assert!(polled["error"].is_null(), "{polled}");
         let progress: Vec<&SseEvent> = events.iter().filter(|e| e.event == "progress").collect();
@@ -533,7 +525,7 @@ async fn canceling_a_running_job_stops_it_within_a_denoising_step() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn bad_input_fails_once_with_the_reason() {
+async fn captures_the_model_cannot_use_are_refused_at_submit_with_the_reason() {
     let _one = ONE_AT_A_TIME.lock().await;
     if !require_model() {
         return;
@@ -562,23 +554,14 @@ async fn bad_input_fails_once_with_the_reason() {
         ),
     ];
     for (body, code, says) in cases {
-        let (status, job) = client.post_json("/v1/jobs", &body).await;
-        assert_eq!(status, 202, "{body}: {job}");
-        let id = job_id(&job);
-        let job = client
-            .wait_job(&id, Duration::from_secs(60), |j| {
-                j["state"] != "queued" && j["state"] != "running"
-            })
-            .await;
-        assert_eq!(job["state"], "failed", "{job}");
-        assert_eq!(job["error"]["code"], code, "{job}");
-        let message = job["error"]["message"].as_str().unwrap();
-        assert!(message.contains(says), "{code}: {message}");
-        // Permanent: no second attempt, even after the retry backoff.
-        tokio::time::sleep(Duration::from_millis(600)).await;
-        let (_, again) = client.get_json(&format!("/v1/jobs/{id}")).await;
-        assert_eq!(again["state"], "failed", "{again}");
-        assert_eq!(again["attempts"], 1, "{again}");
+        // Refused at submit with the reason: no job is made, nothing queued.
+        let (status, problem) = client.post_json("/v1/jobs", &body).await;
+        assert_eq!(status, 422, "{body}: {problem}");
+        assert_eq!(problem["code"], code, "{problem}");
+        let detail = problem["detail"].as_str().unwrap();
+        assert!(detail.contains(says), "{code}: {detail}");
     }
+    let (_, list) = client.get_json("/v1/jobs").await;
+    assert!(list["items"].as_array().unwrap().is_empty(), "{list}");
     server.stop().await;
 }

@@ -13,7 +13,7 @@ use crate::jobs::live::{LiveJobs, StopReason};
 use crate::jobs::queue::Enqueue;
 use crate::jobs::rows::{self, JOB_COLUMNS, JobRow, OutputRow, StoredProgress};
 use crate::jobs::runner::JobRunner;
-use crate::jobs::spec::JobSpec;
+use crate::jobs::spec::{JobSpec, check_capture_fits};
 use crate::with_db;
 
 /// Longest accepted `Idempotency-Key`, characters.
@@ -126,18 +126,21 @@ impl JobService {
                     });
                 }
             }
-            let capture: Option<i32> =
-                sqlx::query_scalar("SELECT 1 FROM captures WHERE id = $1 AND tenant = $2")
+            let report: Option<String> =
+                sqlx::query_scalar("SELECT report_json FROM captures WHERE id = $1 AND tenant = $2")
                     .bind(&req.capture_id)
                     .bind(&tenant.0)
                     .fetch_optional(&mut *tx)
                     .await?;
-            if capture.is_none() {
+            let Some(report) = report else {
                 return Err(AppError::not_found(
                     "capture_not_found",
                     format!("no capture {}", req.capture_id),
                 ));
-            }
+            };
+            let report: serde_json::Value =
+                serde_json::from_str(&report).map_err(AppError::internal)?;
+            check_capture_fits(spec.segment, &report)?;
             let queued: i64 = sqlx::query_scalar(
                 "SELECT COUNT(*) FROM synthesis_jobs WHERE tenant = $1 AND state = 'queued'",
             )

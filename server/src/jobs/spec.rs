@@ -223,3 +223,67 @@ mod tests {
         );
     }
 }
+
+/// Checks at submit time that the capture can run with `segment`, from its
+/// stored report (`segments[].frames` at the synthesis rate), so that a
+/// client learns at once instead of from a failed job. The run checks again.
+pub fn check_capture_fits(
+    segment: Option<u32>,
+    report: &serde_json::Value,
+) -> Result<(), AppError> {
+    let frames: Vec<u64> = report["segments"]
+        .as_array()
+        .map(|segments| {
+            segments
+                .iter()
+                .filter_map(|s| s["frames"].as_u64())
+                .collect()
+        })
+        .unwrap_or_default();
+    let chosen = match segment {
+        Some(index) => *frames.get(index as usize).ok_or_else(|| {
+            AppError::unprocessable(
+                "invalid_segment",
+                format!(
+                    "segment {index} does not exist: the capture has {} segment(s), numbered from 0",
+                    frames.len()
+                ),
+            )
+        })?,
+        None => frames.iter().copied().max().ok_or_else(|| {
+            AppError::unprocessable(
+                "capture_too_short",
+                "the capture has no segment of object motion to synthesize from",
+            )
+        })?,
+    };
+    let min = omomo::windows::MIN_SEQUENCE_FRAMES as u64;
+    if chosen < min {
+        return Err(AppError::unprocessable(
+            "capture_too_short",
+            format!(
+                "the segment has {chosen} frames at 30 fps, fewer than the {min} ({:.1} s) the model needs",
+                min as f64 / 30.0
+            ),
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod fit_tests {
+    use super::*;
+
+    #[test]
+    fn segments_and_lengths_are_checked_against_the_report() {
+        let report = serde_json::json!({"segments": [{"frames": 20}, {"frames": 90}]});
+        assert!(check_capture_fits(None, &report).is_ok());
+        assert!(check_capture_fits(Some(1), &report).is_ok());
+        let short = check_capture_fits(Some(0), &report).unwrap_err();
+        assert!(short.to_string().contains("20 frames"), "{short}");
+        let missing = check_capture_fits(Some(2), &report).unwrap_err();
+        assert!(missing.to_string().contains("segment 2"), "{missing}");
+        let empty = check_capture_fits(None, &serde_json::json!({"segments": []})).unwrap_err();
+        assert!(empty.to_string().contains("no segment"), "{empty}");
+    }
+}
