@@ -265,6 +265,25 @@ fn api_and_worker_processes_on_postgres_and_s3_run_every_job_exactly_once_throug
         assert!(!dir.path().join("objects/jobs").exists());
     }
 
+    // 4. A cancel sent to the API node stops the run on a worker node.
+    let long = runtime.block_on(submit(
+        &client,
+        &json!({"capture_id": capture, "sampler": "ddim", "steps": 1000, "formats": ["json"]}),
+        "to-cancel",
+    ));
+    runtime.block_on(client.wait_job(&long, Duration::from_secs(120), |j| {
+        j["state"] == "running" && j["progress"]["step"].as_u64().unwrap_or(0) > 0
+    }));
+    let asked = Instant::now();
+    let (status, body) =
+        runtime.block_on(client.post_json(&format!("/v1/jobs/{long}/cancel"), &json!({})));
+    assert!(status == 202 || status == 200, "{status}: {body}");
+    let canceled = runtime.block_on(wait_final(&client, &long, Duration::from_secs(30)));
+    let took = asked.elapsed();
+    eprintln!("cross-process cancel took {took:?}");
+    assert_eq!(canceled["state"], "canceled", "{canceled}");
+    assert!(took < Duration::from_secs(3), "cancel took {took:?}");
+
     // Both live workers ran jobs.
     runtime.block_on(async {
         for worker in [&survivor, &worker_c] {

@@ -25,8 +25,12 @@ use crate::store::BlobStore;
 use crate::with_db;
 
 /// How often a running job's progress is written to the database and its
-/// `cancel_requested` flag read back.
+/// run lease renewed.
 const PERSIST_EVERY: Duration = Duration::from_secs(1);
+
+/// How often a running job's `cancel_requested` flag is read back, for
+/// cancels made through another process (an API node).
+const CANCEL_POLL_EVERY: Duration = Duration::from_millis(200);
 
 /// Least time between two progress events of one job.
 const EVENT_EVERY: Duration = Duration::from_millis(100);
@@ -287,7 +291,8 @@ impl Executor {
     ) -> Result<T, tokio::task::JoinError> {
         let deadline = tokio::time::sleep(Duration::from_secs(self.queue.job_timeout_s));
         tokio::pin!(deadline);
-        let mut tick = tokio::time::interval(PERSIST_EVERY);
+        let mut tick = tokio::time::interval(CANCEL_POLL_EVERY);
+        let mut last_persist: Option<Instant> = None;
         let mut timed_out = false;
         loop {
             tokio::select! {
@@ -297,20 +302,16 @@ impl Executor {
                     job.request_stop(StopReason::Timeout);
                 }
                 _ = tick.tick() => {
-                    // Persist progress, renew the run lease, and read back
-                    // cancel requests made through any API process.
-                    let progress = StoredProgress::from_wire(&job.progress());
-                    let progress = serde_json::to_string(&progress).unwrap_or_default();
-                    let cancel: Result<Option<i64>, _> = with_db!(&self.db, pool => sqlx::query_scalar(
-                        "UPDATE synthesis_jobs SET progress_json = $1, run_seen_ms = $2 \
-                         WHERE id = $3 AND run_owner = $4 RETURNING cancel_requested",
-                    )
-                    .bind(&progress)
-                    .bind(db::now_ms())
-                    .bind(&row.id)
-                    .bind(&self.owner)
-                    .fetch_optional(pool)
-                    .await);
+                    let cancel = if last_persist.is_none_or(|t| t.elapsed() >= PERSIST_EVERY) {
+                        last_persist = Some(Instant::now());
+                        self.persist_progress(row, job).await
+                    } else {
+                        const SQL: &str = "SELECT cancel_requested FROM synthesis_jobs WHERE id = $1";
+                        with_db!(&self.db, pool => sqlx::query_scalar(SQL)
+                            .bind(&row.id)
+                            .fetch_optional(pool)
+                            .await)
+                    };
                     match cancel {
                         Ok(Some(1)) => job.request_stop(StopReason::Canceled),
                         Ok(Some(_)) => {}
@@ -320,6 +321,26 @@ impl Executor {
                 }
             }
         }
+    }
+
+    /// Persists progress and renews the run lease; returns the job's
+    /// `cancel_requested` (`None`: this process no longer holds the lease).
+    async fn persist_progress(
+        &self,
+        row: &JobRow,
+        job: &LiveJob,
+    ) -> Result<Option<i64>, sqlx::Error> {
+        let progress = StoredProgress::from_wire(&job.progress());
+        let progress = serde_json::to_string(&progress).unwrap_or_default();
+        const SQL: &str = "UPDATE synthesis_jobs SET progress_json = $1, run_seen_ms = $2 \
+                           WHERE id = $3 AND run_owner = $4 RETURNING cancel_requested";
+        with_db!(&self.db, pool => sqlx::query_scalar(SQL)
+            .bind(&progress)
+            .bind(db::now_ms())
+            .bind(&row.id)
+            .bind(&self.owner)
+            .fetch_optional(pool)
+            .await)
     }
 
     fn report(&self, row: &JobRow, job: &LiveJob, stage: &'static str, fraction: f64) {
