@@ -23,7 +23,12 @@
 //!   span: its object-frame position is fixed for the span, at the mean
 //!   object-frame position of the prediction over the span (the first frame
 //!   under 3 cm is usually still part of the reach, so anchoring there, as
-//!   the reference does, freezes the palm short of the grip). Around each
+//!   the reference does, freezes the palm short of the grip), moved onto the
+//!   nearest mesh vertex (`snap_to_surface`) so that a held palm touches the
+//!   object. A moving object is held by someone: while the object moves
+//!   (faster than `moving_speed` or `moving_turn_rate`, dilated by
+//!   `moving_margin_frames`), a palm within `moving_reach` of it counts as in
+//!   contact even when the prediction stops short of the surface. Around each
 //!   span the correction (carried minus free position) is blended in before
 //!   the onset and decays after the release with a smoothstep, over at least
 //!   `blend_frames` and longer when needed to keep its change below
@@ -111,6 +116,21 @@ pub struct HysteresisConfig {
     /// Largest change of the correction between two frames while easing,
     /// metres; lengthens the ease when the gap is large.
     pub max_blend_step: f32,
+    /// While the object moves, a palm closer than this holds it, metres
+    /// (0 turns the rule off).
+    pub moving_reach: f32,
+    /// The object moves when its centroid-free origin translates faster
+    /// than this, metres per second...
+    pub moving_speed: f32,
+    /// ...or turns faster than this, radians per second.
+    pub moving_turn_rate: f32,
+    /// Frames before and after motion that still count as moving (the
+    /// grip comes before the lift and stays until after the set-down).
+    pub moving_margin_frames: usize,
+    /// Frame rate of the poses, frames per second.
+    pub frame_rate: f32,
+    /// Move each held point onto the nearest mesh vertex.
+    pub snap_to_surface: bool,
 }
 
 impl Default for HysteresisConfig {
@@ -122,6 +142,12 @@ impl Default for HysteresisConfig {
             min_gap_frames: 4,
             blend_frames: 6,
             max_blend_step: 0.01,
+            moving_reach: 0.6,
+            moving_speed: 0.1,
+            moving_turn_rate: 0.3,
+            moving_margin_frames: 4,
+            frame_rate: 30.0,
+            snap_to_surface: true,
         }
     }
 }
@@ -134,6 +160,16 @@ impl HysteresisConfig {
             "exit_distance must be at least enter_distance"
         } else if !(self.max_blend_step.is_finite() && self.max_blend_step > 0.0) {
             "max_blend_step must be a positive number"
+        } else if !(self.moving_reach.is_finite() && self.moving_reach >= 0.0) {
+            "moving_reach must be zero or a positive number"
+        } else if !(self.moving_speed.is_finite()
+            && self.moving_speed > 0.0
+            && self.moving_turn_rate.is_finite()
+            && self.moving_turn_rate > 0.0)
+        {
+            "moving_speed and moving_turn_rate must be positive numbers"
+        } else if !(self.frame_rate.is_finite() && self.frame_rate > 0.0) {
+            "frame_rate must be a positive number"
         } else {
             return Ok(());
         };
@@ -225,6 +261,12 @@ impl ContactSolver {
         })
     }
 
+    /// The mesh vertex nearest to an object-frame point.
+    fn nearest_vertex(&self, q: Vec3) -> Vec3 {
+        let nearest = self.tree.nearest(q, None);
+        self.vertices[nearest.index as usize]
+    }
+
     /// Distance of a world point to the nearest vertex of the posed mesh.
     fn distance(&self, pose: &Rigid, p: Vec3) -> f32 {
         let q = pose.object_point(p);
@@ -269,9 +311,28 @@ impl ContactSolver {
             .zip(right)
             .map(|(r, p)| self.distance(r, *p))
             .collect();
+        let moving = match mode {
+            ContactMode::Hysteresis(config) => object_moving(config, &poses),
+            _ => Vec::new(),
+        };
         let solve_hand = |palms: &[Vec3], distances: &[f32]| match mode {
             ContactMode::Reference => reference_hand(&poses, palms, distances),
-            ContactMode::Hysteresis(config) => hysteresis_hand(config, &poses, palms, distances),
+            ContactMode::Hysteresis(config) => {
+                // A palm within reach of a moving object holds it.
+                let effective: Vec<f32> = distances
+                    .iter()
+                    .zip(&moving)
+                    .map(|(d, m)| {
+                        if *m && *d < config.moving_reach {
+                            0.0
+                        } else {
+                            *d
+                        }
+                    })
+                    .collect();
+                let snap = config.snap_to_surface.then_some(self);
+                hysteresis_hand(config, &poses, palms, &effective, snap)
+            }
             ContactMode::Off => (
                 palms.to_vec(),
                 distances
@@ -362,12 +423,43 @@ pub fn hysteresis_spans(config: &HysteresisConfig, distances: &[f32]) -> Vec<(us
     merged
 }
 
-/// Hysteresis labelling and rigid attachment with easing for one hand.
+/// Per frame: does the object move (translation or rotation faster than the
+/// thresholds, by central differences), dilated by the margin.
+fn object_moving(config: &HysteresisConfig, poses: &[Rigid]) -> Vec<bool> {
+    let n = poses.len();
+    let raw: Vec<bool> = (0..n)
+        .map(|t| {
+            let (a, b) = (t.saturating_sub(1), (t + 1).min(n.saturating_sub(1)));
+            if a == b {
+                return false;
+            }
+            let dt = (b - a) as f32 / config.frame_rate;
+            let speed = poses[b].translation.distance(poses[a].translation) / dt;
+            // The angle of R_a⁻¹ R_b from its trace.
+            let relative = poses[a].rotation.transpose() * poses[b].rotation;
+            let trace = relative.x_axis.x + relative.y_axis.y + relative.z_axis.z;
+            let angle = ((trace - 1.0) / 2.0).clamp(-1.0, 1.0).acos();
+            speed > config.moving_speed || angle / dt > config.moving_turn_rate
+        })
+        .collect();
+    let m = config.moving_margin_frames;
+    (0..n)
+        .map(|t| {
+            raw[t.saturating_sub(m)..(t + m + 1).min(n)]
+                .iter()
+                .any(|x| *x)
+        })
+        .collect()
+}
+
+/// Hysteresis labelling and rigid attachment with easing for one hand;
+/// with `snap`, each held point is moved onto the nearest mesh vertex.
 fn hysteresis_hand(
     config: &HysteresisConfig,
     poses: &[Rigid],
     palms: &[Vec3],
     distances: &[f32],
+    snap: Option<&ContactSolver>,
 ) -> (Vec<Vec3>, Vec<bool>) {
     let frames = palms.len();
     let mut out = palms.to_vec();
@@ -385,7 +477,11 @@ fn hysteresis_hand(
         // the prediction over the span (the first frame of a contact is
         // usually still part of the reach).
         let sum: Vec3 = (start..end).map(|t| poses[t].object_point(palms[t])).sum();
-        let held = sum / (end - start) as f32;
+        let mean = sum / (end - start) as f32;
+        let held = match snap {
+            Some(solver) => solver.nearest_vertex(mean),
+            None => mean,
+        };
         let carried = |t: usize| poses[t].world_point(held);
         // The free trajectory is what `out` holds outside this span: the
         // prediction plus whatever an earlier span's ease-out still adds.

@@ -47,6 +47,7 @@ use crate::windows::{
 };
 
 mod decode;
+mod feet;
 mod seams;
 mod smooth;
 

@@ -103,9 +103,10 @@ fn predicted_right(t: usize) -> Vec3 {
     gt_right(t) + drift + jitter + wobble
 }
 
-/// The left palm stays well away from the box the whole time.
+/// The left palm stays well away from the box the whole time: beyond the
+/// 0.6 m within which a palm near a *moving* object is taken to hold it.
 fn predicted_left(t: usize) -> Vec3 {
-    gt_right(t) + Vec3::new(-0.2, 0.6, 0.1)
+    gt_right(t) + Vec3::new(-0.2, 1.0, 0.1)
 }
 
 struct Clip {
@@ -370,4 +371,52 @@ fn bad_input_is_an_error() {
         .solve(&ContactMode::default(), &[], &[], &[])
         .expect("no frames");
     assert!(empty.contacts.is_empty());
+}
+
+#[test]
+fn a_palm_within_reach_of_a_moving_object_holds_it_on_the_surface() {
+    let c = clip();
+    // A prediction that stops 12 cm short of the gripped face all along.
+    let short: Vec<Vec3> = (0..FRAMES)
+        .map(|t| on_box(t, GRIP + Vec3::new(0.12, 0.0, 0.0)))
+        .collect();
+    let far: Vec<Vec3> = (0..FRAMES)
+        .map(|t| on_box(t, GRIP + Vec3::new(0.6, 0.0, 0.0)))
+        .collect();
+    let out = c
+        .solver
+        .solve(&ContactMode::default(), &c.poses, &far, &short)
+        .expect("solve");
+    let moving = |t: usize| c.poses[t.saturating_sub(1)] != c.poses[(t + 1).min(FRAMES - 1)];
+    // Held while the box is carried, free while it rests.
+    for t in [70, 90, 215] {
+        assert!(moving(t) && out.contacts[t].right, "frame {t}");
+        let (q, p) = c.poses[t];
+        let local = q.inverse() * (out.right[t] - p);
+        let (vertices, _) = box_mesh(Vec3::new(0.4, 0.3, 0.3), 15);
+        let gap = vertices
+            .iter()
+            .map(|v| v.distance(local))
+            .fold(f32::INFINITY, f32::min);
+        assert!(
+            gap < 1e-3,
+            "frame {t}: the held palm is {gap} m off the mesh"
+        );
+    }
+    for t in [10, 150, 170] {
+        assert!(!out.contacts[t].right, "frame {t}: the box rests");
+        assert!(
+            out.right[t].distance(short[t]) < 1e-5,
+            "frame {t}: untouched"
+        );
+    }
+    // Out of reach: never held, even while the box moves.
+    assert!(out.contacts.iter().all(|h| !h.left));
+    // The rule can be turned off.
+    let off = ContactMode::Hysteresis(HysteresisConfig {
+        moving_reach: 0.0,
+        ..HysteresisConfig::default()
+    });
+    let plain = c.solver.solve(&off, &c.poses, &far, &short).expect("solve");
+    assert!(plain.contacts.iter().all(|h| !h.right));
 }

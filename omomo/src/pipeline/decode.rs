@@ -97,6 +97,8 @@ pub(super) fn motion(
         .zip(left.iter().zip(&right))
         .map(|((global, root), (l, r))| reach_palms(&skeleton, *root, *global, [l[0], r[0]]))
         .collect();
+    // Standing feet stay where they stand (see `feet`).
+    let rotations = super::feet::plant_feet(&skeleton, &roots, rotations);
     let object = ObjectAnimation {
         name: String::from("object"),
         rotations: poses.iter().map(|p| p.0).collect(),
