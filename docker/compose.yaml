@@ -99,8 +99,8 @@ services:
 
   # Job runners: no published port, no container_name, so they scale:
   #   docker compose -f docker/compose.yaml up -d --scale worker=4
-  # Each worker uses all of the host's cores for the model; on one machine,
-  # a few workers with --workers 1 each is plenty.
+  # Each worker uses all of the host's cores for the model; with several on
+  # one machine, set RAYON_NUM_THREADS to cores / workers (docker/README.md).
   worker:
     <<: *omomo
     command:
