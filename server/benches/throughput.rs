@@ -16,26 +16,11 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use std::ffi::OsString;
 use std::time::{Duration, Instant};
 
 use common::services::Postgres;
-use common::{Binary, Client, box_obj, odometry_csv};
+use common::{Binary, Client, box_obj, node_args, odometry_csv};
 use serde_json::{Value, json};
-
-fn node_args(workers: u32, queue: &str, storage: &str, data: &std::path::Path) -> Vec<OsString> {
-    let mut args: Vec<OsString> = vec![
-        "--workers".into(),
-        workers.to_string().into(),
-        "--queue".into(),
-        queue.into(),
-        "--storage".into(),
-        storage.into(),
-        "--data-dir".into(),
-    ];
-    args.push(data.into());
-    args
-}
 
 fn main() {
     let args: Vec<String> = std::env::args()
@@ -56,18 +41,7 @@ fn main() {
     let shared = tempfile::tempdir().unwrap();
     let storage = format!("file://{}", shared.path().display());
     let dirs: Vec<tempfile::TempDir> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_omomo"))
-        .args([
-            "token", "create", "--name", "bench", "--tenant", "bench", "--queue", &queue,
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let token = String::from_utf8(out.stdout).unwrap().trim().to_owned();
+    let token = Binary::token_on_queue(&queue, "bench", "bench");
     let api_env = [("OMOMO_LIMITS__MAX_QUEUED_JOBS_PER_TENANT", "1000")];
     let api = Binary::start(
         "serve",

@@ -9,28 +9,12 @@
 mod common;
 
 use std::collections::HashSet;
-use std::ffi::OsString;
 use std::time::{Duration, Instant};
 
 use common::services::{Postgres, S3};
-use common::{Binary, Client, box_obj, odometry_csv, require_model};
+use common::{Binary, Client, box_obj, node_args, odometry_csv, require_model};
 use serde_json::{Value, json};
 use sha2::{Digest, Sha256};
-
-/// Flags every node gets: the shared queue and store, its own data dir.
-fn node_args(workers: u32, queue: &str, storage: &str, data: &std::path::Path) -> Vec<OsString> {
-    let mut args: Vec<OsString> = vec![
-        "--workers".into(),
-        workers.to_string().into(),
-        "--queue".into(),
-        queue.into(),
-        "--storage".into(),
-        storage.into(),
-        "--data-dir".into(),
-    ];
-    args.push(data.into());
-    args
-}
 
 /// `GET /v1/jobs/{id}` until it is final, riding out restarts (connection
 /// errors and 503s while the API or the database is down).
@@ -109,18 +93,7 @@ fn api_and_worker_processes_on_postgres_and_s3_run_every_job_exactly_once_throug
     env.push(("OMOMO_LIMITS__MAX_QUEUED_JOBS_PER_TENANT", "100"));
     let dirs: Vec<tempfile::TempDir> = (0..5).map(|_| tempfile::tempdir().unwrap()).collect();
 
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_omomo"))
-        .args([
-            "token", "create", "--name", "ci", "--tenant", "acme", "--queue", &queue,
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let token = String::from_utf8(out.stdout).unwrap().trim().to_owned();
+    let token = Binary::token_on_queue(&queue, "ci", "acme");
 
     let api = Binary::start(
         "serve",

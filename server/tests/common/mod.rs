@@ -403,6 +403,22 @@ impl Binary {
         String::from_utf8(out.stdout).unwrap().trim().to_owned()
     }
 
+    /// `omomo token create` against the shared database `queue`.
+    pub fn token_on_queue(queue: &str, name: &str, tenant: &str) -> String {
+        let out = Command::new(env!("CARGO_BIN_EXE_omomo"))
+            .args([
+                "token", "create", "--name", name, "--tenant", tenant, "--queue", queue,
+            ])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap().trim().to_owned()
+    }
+
     /// SIGKILL, no cleanup.
     pub fn kill9(mut self) {
         self.child.kill().unwrap();
@@ -415,4 +431,20 @@ impl Drop for Binary {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// Flags of a scale-out node: `workers` job tasks, the shared queue and
+/// store, and its own data directory.
+pub fn node_args(workers: u32, queue: &str, storage: &str, data: &Path) -> Vec<std::ffi::OsString> {
+    let mut args: Vec<std::ffi::OsString> = vec![
+        "--workers".into(),
+        workers.to_string().into(),
+        "--queue".into(),
+        queue.into(),
+        "--storage".into(),
+        storage.into(),
+        "--data-dir".into(),
+    ];
+    args.push(data.into());
+    args
 }
