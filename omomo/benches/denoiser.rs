@@ -1,11 +1,15 @@
 //! Denoiser and sampler timings at the reference size on `Device::flex()`,
 //! next to PyTorch CPU (2 threads) from `tools/torch_reference/bench_pytorch.json`.
 //!
-//! `cargo bench -p omomo --bench denoiser` (release). Prints a table:
-//! forward median ms at B = 1 and 8, T = 120, both stages; one 120-frame
-//! window through both stages with DDIM-50; DDPM-1000 estimated from the
-//! per-call cost; and a per-operation breakdown of one decoder layer.
-//! Weights are random: the cost does not depend on them.
+//! `cargo bench -p omomo --bench denoiser` (release; `--profile dev` works
+//! too: dependencies and this crate are optimised there). Prints tables:
+//! forward median ms at B = 1 and 8, T = 120, both stages, on the packed
+//! sampling path ([`PackedDenoiser`]) and on the burn module, next to
+//! PyTorch; one 120-frame window through both stages with DDIM-50; DDPM-1000
+//! estimated from the per-call cost; a 60 s capture end to end through
+//! `synthesize` with the shipped small model and at full reference size;
+//! and a per-operation breakdown of one burn decoder layer. Reference-size
+//! weights are random: the cost does not depend on them.
 
 use std::hint::black_box;
 use std::sync::atomic::AtomicBool;
@@ -13,7 +17,10 @@ use std::time::Instant;
 
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
-use omomo::denoiser::{Denoiser, DenoiserConfig};
+use capture_format::{ObjectMesh, ObjectTrack, RigidPose, TrackSegment};
+use omomo::bundle::ModelBundle;
+use omomo::denoiser::{Denoiser, DenoiserConfig, PackedDenoiser};
+use omomo::pipeline::{SynthesisOptions, synthesize};
 use omomo::sampler::{DdimSampler, RowNoise, SampleSpec, Sampler};
 use omomo::schedule::Schedule;
 
@@ -39,6 +46,7 @@ fn random(shape: [usize; 3], device: &Device) -> Tensor<3> {
 
 fn forward_ms(
     model: &Denoiser,
+    packed: Option<&PackedDenoiser>,
     d_feats: usize,
     d_cond_raw: usize,
     b: usize,
@@ -48,20 +56,39 @@ fn forward_ms(
     let cond = model.encode_condition(random([b, FRAMES, d_cond_raw], device));
     let steps = Tensor::<1, Int>::from_data(TensorData::new(vec![500i64; b], [b]), device);
     let runs = if b == 1 { 20 } else { 8 };
-    time_ms(runs, || {
-        let out = model.forward_encoded(x.clone(), cond.clone(), steps.clone(), None);
-        black_box(out.into_data());
-    })
+    match packed {
+        None => time_ms(runs, || {
+            let out = model.forward_encoded(x.clone(), cond.clone(), steps.clone(), None);
+            black_box(out.into_data());
+        }),
+        Some(packed) => {
+            let cond: Vec<f32> = cond.into_data().try_into_vec().expect("f32");
+            time_ms(runs, || {
+                let out = packed.forward(x.clone(), &cond, steps.clone(), None);
+                black_box(out.into_data());
+            })
+        }
+    }
 }
 
-fn window_ddim50_ms(stage1: &Denoiser, stage2: &Denoiser, device: &Device) -> (f64, f64) {
+fn window_ddim50_ms(
+    stage1: &Denoiser,
+    stage2: &Denoiser,
+    packed: Option<&[PackedDenoiser; 2]>,
+    device: &Device,
+) -> (f64, f64) {
     let schedule = Schedule::reference();
     let cancel = AtomicBool::new(false);
     let sampler = DdimSampler::new(50);
     let cond1 = stage1.encode_condition(random([1, FRAMES, 3075], device));
     let cond2 = random([1, FRAMES, 204], device);
+    let values = |t: &Tensor<3>| -> Vec<f32> { t.clone().into_data().try_into_vec().expect("f32") };
+    let (values1, values2) = (values(&cond1), values(&cond2));
     time_ms(3, || {
-        for (model, cond, d) in [(stage1, &cond1, 6), (stage2, &cond2, 204)] {
+        for (k, (model, cond, d)) in [(stage1, &cond1, 6), (stage2, &cond2, 204)]
+            .into_iter()
+            .enumerate()
+        {
             let spec = SampleSpec {
                 schedule: &schedule,
                 device,
@@ -72,7 +99,12 @@ fn window_ddim50_ms(stage1: &Denoiser, stage2: &Denoiser, device: &Device) -> (f
             let mut denoise = |x: Tensor<3>, t: usize| {
                 let steps =
                     Tensor::<1, Int>::from_data(TensorData::new(vec![t as i64], [1]), device);
-                model.forward_encoded(x, cond.clone(), steps, None)
+                match packed {
+                    Some(p) => {
+                        p[k].forward(x, if k == 0 { &values1 } else { &values2 }, steps, None)
+                    }
+                    None => model.forward_encoded(x, cond.clone(), steps, None),
+                }
             };
             let out = sampler
                 .sample(spec, &mut denoise, &mut RowNoise::new(&[1]), &mut |_, _| {})
@@ -150,6 +182,73 @@ fn layer_breakdown(device: &Device) -> Vec<(String, f64)> {
     rows
 }
 
+/// The shipped default bundle (`models/default`).
+fn shipped_bundle(device: &Device) -> ModelBundle {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/default");
+    ModelBundle::load(std::path::Path::new(dir), device).expect("the shipped model loads")
+}
+
+/// A 40 × 30 × 30 cm box carried for 60 s around a 3 m loop, turning and
+/// bobbing: 1800 frames at 30 fps.
+fn sixty_second_capture() -> (ObjectTrack, ObjectMesh) {
+    let (hx, hy, hz) = (0.2, 0.15, 0.15);
+    let vertices = (0..8)
+        .map(|i| {
+            glam::Vec3::new(
+                if i & 1 == 0 { -hx } else { hx },
+                if i & 2 == 0 { -hy } else { hy },
+                if i & 4 == 0 { -hz } else { hz },
+            )
+        })
+        .collect();
+    let faces = vec![
+        [0, 2, 1],
+        [1, 2, 3],
+        [4, 5, 6],
+        [5, 7, 6],
+        [0, 1, 4],
+        [1, 5, 4],
+        [2, 6, 3],
+        [3, 6, 7],
+        [0, 4, 2],
+        [2, 4, 6],
+        [1, 3, 5],
+        [3, 7, 5],
+    ];
+    let poses = (0..1800)
+        .map(|f| {
+            let s = f as f64 / 30.0;
+            let a = s * std::f64::consts::TAU / 20.0;
+            RigidPose::new(
+                glam::DQuat::from_rotation_z(a + std::f64::consts::FRAC_PI_2),
+                glam::DVec3::new(1.5 * a.cos(), 1.5 * a.sin(), 0.9 + 0.05 * (s * 3.0).sin()),
+            )
+        })
+        .collect();
+    (
+        ObjectTrack {
+            fps: capture_format::SYNTHESIS_FPS,
+            segments: vec![TrackSegment {
+                start_time_s: 0.0,
+                poses,
+            }],
+        },
+        ObjectMesh { vertices, faces },
+    )
+}
+
+/// Peak resident memory of this process so far (`VmHWM`), MiB.
+fn peak_rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
 /// `bench_pytorch.json` written by `tools/torch_reference/bench.py`, if present.
 fn pytorch_baseline() -> Option<serde_json::Value> {
     let path = concat!(
@@ -172,39 +271,104 @@ fn main() {
             .map_or_else(|| "n/a".to_string(), |v| format!("{v:.1}"))
     };
 
+    let packed = [
+        PackedDenoiser::new(&stage1, 1e-5).expect("pack stage 1"),
+        PackedDenoiser::new(&stage2, 1e-5).expect("pack stage 2"),
+    ];
     println!(
-        "omomo denoiser bench: burn flex, {} rayon threads",
-        rayon::current_num_threads()
+        "omomo denoiser bench: full reference size, {} rayon threads; AVX-512 kernels: {}",
+        rayon::current_num_threads(),
+        omomo::matmul::avx512()
     );
-    println!("| measurement | burn flex median (min) ms | PyTorch CPU median ms |");
-    println!("|---|---|---|");
+    println!(
+        "| measurement | omomo packed (sampling path) median (min) ms | burn flex median (min) ms | PyTorch CPU median ms | PyTorch / packed |"
+    );
+    println!("|---|---|---|---|---|");
     let mut per_call = [0.0f64; 2];
+    let ratio = |torch: &str, ours: f64| {
+        torch
+            .parse::<f64>()
+            .map_or_else(|_| "-".to_string(), |t| format!("{:.2}", t / ours))
+    };
     for (stage, model, d_feats, d_cond, key) in [
         (1, &stage1, 6, 3075, "stage1"),
         (2, &stage2, 204, 204, "stage2"),
     ] {
         for b in [1usize, 8] {
-            let (median, min) = forward_ms(model, d_feats, d_cond, b, &device);
+            let (median, min) =
+                forward_ms(model, Some(&packed[stage - 1]), d_feats, d_cond, b, &device);
+            let (burn_median, burn_min) = forward_ms(model, None, d_feats, d_cond, b, &device);
             if b == 1 {
                 per_call[stage - 1] = median;
             }
+            let torch = torch_ms(&format!("{key}_forward_b{b}_ms"));
             println!(
-                "| stage {stage} forward B={b}, T={FRAMES} | {median:.1} ({min:.1}) | {} |",
-                torch_ms(&format!("{key}_forward_b{b}_ms"))
+                "| stage {stage} forward B={b}, T={FRAMES} | {median:.1} ({min:.1}) | {burn_median:.1} ({burn_min:.1}) | {torch} | {} |",
+                ratio(&torch, median)
             );
         }
     }
-    let (median, min) = window_ddim50_ms(&stage1, &stage2, &device);
+    let (median, min) = window_ddim50_ms(&stage1, &stage2, Some(&packed), &device);
+    let (burn_median, burn_min) = window_ddim50_ms(&stage1, &stage2, None, &device);
+    let torch_window = torch_ms("window_ddim50_two_stage_ms");
     println!(
-        "| one window, both stages, DDIM-50, B=1 | {median:.0} ({min:.0}) | {} |",
-        torch_ms("window_ddim50_two_stage_ms")
+        "| one window, both stages, DDIM-50, B=1 | {median:.0} ({min:.0}) | {burn_median:.0} ({burn_min:.0}) | {torch_window} | {} |",
+        ratio(&torch_window, median)
     );
     println!(
-        "| one window, both stages, DDPM-1000 (estimated: 1000 x per-call) | {:.0} | - |",
+        "| one window, both stages, DDPM-1000 (estimated: 1000 x per-call) | {:.0} | - | - | - |",
         1000.0 * (per_call[0] + per_call[1])
     );
     if let Some(t) = &torch {
         println!("(PyTorch: torch {}, {} threads)", t["torch"], t["threads"]);
+    }
+    println!();
+    println!(
+        "| 60 s capture (1800 frames, 20 windows) end to end, `synthesize` | sampler | wall s | × real time | peak RSS MiB |"
+    );
+    println!("|---|---|---|---|---|");
+    let shipped = shipped_bundle(&device);
+    for (name, bundle) in [
+        (
+            "small default model (shipped weights)",
+            shipped_bundle(&device),
+        ),
+        (
+            "full reference size (random weights)",
+            ModelBundle {
+                stage1_config: DenoiserConfig::reference_stage1(),
+                stage1: stage1.clone(),
+                stage2_config: DenoiserConfig::reference_stage2(),
+                stage2: stage2.clone(),
+                packed: Default::default(),
+                ..shipped
+            },
+        ),
+    ] {
+        let options = SynthesisOptions {
+            sampler: bundle.sampler.kind,
+            ..SynthesisOptions::default()
+        };
+        let (track, mesh) = sixty_second_capture();
+        let start = Instant::now();
+        let motions = synthesize(
+            &bundle,
+            &device,
+            &track,
+            &mesh,
+            &options,
+            &mut |_| {},
+            &AtomicBool::new(false),
+        )
+        .expect("synthesis runs");
+        let wall = start.elapsed().as_secs_f64();
+        black_box(motions);
+        println!(
+            "| {name} | {:?} | {wall:.1} | {:.1} | {:.0} |",
+            options.sampler,
+            60.0 / wall,
+            peak_rss_mib()
+        );
     }
     println!();
     println!("| one decoder layer, B=1, 121 tokens | median ms |");

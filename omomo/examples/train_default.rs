@@ -16,6 +16,7 @@ use std::time::Instant;
 
 use burn::prelude::*;
 use omomo::bps::BpsBasis;
+use omomo::canon::CanonHeading;
 use omomo::data::generate::GeneratorConfig;
 use omomo::data::{Generator, Split, SplitConfig};
 use omomo::train::cli::{ModelPreset, assemble_bundle, save_stage, write_stats};
@@ -23,6 +24,9 @@ use omomo::train::samples::{TrainSequence, canonical_windows, joint_stats};
 use omomo::train::{ProgressEvent, Stage, TrainConfig, TrainData, TrainProgress, train_stage};
 
 type Error = Box<dyn std::error::Error>;
+
+/// The default model's canonical heading: the object's direction of travel.
+const HEADING: CanonHeading = CanonHeading::Travel;
 
 struct Args {
     mocap: PathBuf,
@@ -136,8 +140,8 @@ fn main() -> Result<(), Error> {
     let device = Device::flex();
     let basis = BpsBasis::reference();
     let t_windows = Instant::now();
-    let body_train = canonical_windows(&train_seqs, &basis, false)?;
-    let body_val = canonical_windows(&val_seqs, &basis, false)?;
+    let body_train = canonical_windows(&train_seqs, &basis, false, HEADING)?;
+    let body_val = canonical_windows(&val_seqs, &basis, false, HEADING)?;
     let stats = joint_stats(&body_train)?;
     std::fs::create_dir_all(&args.out)?;
     write_stats(&args.out.join("stats.json"), &stats)?;
@@ -152,8 +156,8 @@ fn main() -> Result<(), Error> {
         let data = match stage {
             Stage::Palms => {
                 let t = Instant::now();
-                let train = canonical_windows(&train_seqs, &basis, true)?;
-                let val = canonical_windows(&val_seqs, &basis, true)?;
+                let train = canonical_windows(&train_seqs, &basis, true, HEADING)?;
+                let val = canonical_windows(&val_seqs, &basis, true, HEADING)?;
                 println!(
                     "BPS of {} windows in {:.0} s",
                     train.len() + val.len(),
@@ -193,7 +197,7 @@ fn main() -> Result<(), Error> {
             }),
         );
     }
-    let written = assemble_bundle(&args.out, "omomo-default-v2", &device)?;
+    let written = assemble_bundle(&args.out, "omomo-default-v2", HEADING, &device)?;
     report.insert(
         "data".into(),
         serde_json::json!({

@@ -19,6 +19,7 @@
 //! of the points.
 
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 use burn::prelude::*;
 use burn::store::{ModuleSnapshot, SafetensorsStore};
@@ -26,7 +27,8 @@ use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::bps::BpsBasis;
-use crate::denoiser::{Denoiser, DenoiserConfig};
+use crate::canon::CanonHeading;
+use crate::denoiser::{Denoiser, DenoiserConfig, PackedDenoiser};
 use crate::normalize::{JointStats, JointStatsFile};
 use crate::sampler::SamplerKind;
 use crate::schedule::Schedule;
@@ -168,6 +170,13 @@ pub struct ModelBundle {
     /// `(0, 0)` for models trained by this project, [`REFERENCE_OBJECT_PLACEMENT`]
     /// for the released weights, which were trained in the human's frame.
     pub object_placement: Vec2,
+    /// Which direction of each window becomes canonical +x
+    /// ([`CanonHeading`]); the rule stage 1 was trained with.
+    pub canonical_heading: CanonHeading,
+    /// Both stages packed for sampling ([`PackedDenoiser`]), built on first
+    /// use; `None` if a tensor could not be read (sampling then runs the
+    /// burn modules).
+    pub packed: OnceLock<Option<[PackedDenoiser; 2]>>,
 }
 
 /// `config.json`, version 1.
@@ -200,6 +209,10 @@ pub struct BundleConfigFile {
     /// Canonical floor position of the object's first-frame centroid.
     #[serde(default)]
     pub object_placement_xy: [f32; 2],
+    /// `"object_axes"` (the default, also for files without the key) or
+    /// `"travel"` ([`CanonHeading`]).
+    #[serde(default)]
+    pub canonical_heading: CanonHeading,
 }
 
 /// `bps.json`, version 1.
@@ -214,6 +227,23 @@ pub struct BpsFile {
 }
 
 impl ModelBundle {
+    /// The packed stage 1 and stage 2 for sampling, packed on first call.
+    pub fn packed(&self) -> Option<&[PackedDenoiser; 2]> {
+        self.packed
+            .get_or_init(|| {
+                let pack = |model, config: &DenoiserConfig| {
+                    PackedDenoiser::new(model, config.layer_norm_eps)
+                        .map_err(|err| tracing::warn!(%err, "sampling falls back to burn"))
+                        .ok()
+                };
+                Some([
+                    pack(&self.stage1, &self.stage1_config)?,
+                    pack(&self.stage2, &self.stage2_config)?,
+                ])
+            })
+            .as_ref()
+    }
+
     /// Loads a bundle directory onto `device`.
     pub fn load(dir: &Path, device: &Device) -> Result<Self, BundleError> {
         let config_path = dir.join(CONFIG_FILE);
@@ -296,6 +326,8 @@ impl ModelBundle {
             overlap_frames: config.overlap_frames,
             schedule: Schedule::cosine(config.diffusion_steps),
             object_placement: Vec2::from_array(config.object_placement_xy),
+            canonical_heading: config.canonical_heading,
+            packed: OnceLock::new(),
         })
     }
 
@@ -324,6 +356,7 @@ impl ModelBundle {
             overlap_frames: self.overlap_frames,
             bps_basis: if reference { "reference" } else { "file" }.to_string(),
             object_placement_xy: self.object_placement.to_array(),
+            canonical_heading: self.canonical_heading,
         };
         write_json(&dir.join(CONFIG_FILE), &config)?;
         write_json(&dir.join(STATS_FILE), &self.stats.to_file())?;

@@ -35,9 +35,56 @@
 //! the person is then unknown and taken from the object's own axes as above.
 
 use glam::{Quat, Vec2, Vec3};
+use serde::{Deserialize, Serialize};
 
 /// Below this horizontal length an axis counts as vertical.
 const MIN_HORIZONTAL: f32 = 0.01;
+
+/// Horizontal distance the object centroid must travel from its first-frame
+/// position before [`CanonHeading::Travel`] takes its heading from it, metres.
+pub const TRAVEL_HEADING_M: f32 = 0.2;
+
+/// Which direction of a window becomes canonical +x (models trained by this
+/// project; the bundle says which rule its stage 1 was trained with).
+///
+/// - `ObjectAxes`: the object's first-frame body x-axis
+///   ([`CanonFrame::from_object_placed`]). The object's axes are arbitrary
+///   (a scanned mesh has no "front"), so the person can stand on any side in
+///   this frame and stage 1 has to guess the side from the motion alone.
+/// - `Travel`: the direction in which the object centroid first moves
+///   [`TRAVEL_HEADING_M`] away from where it was on the window's first frame
+///   ([`CanonFrame::from_object_travel`]); windows in which it never does
+///   (tilting, turning on the spot, resting) fall back to the object axes.
+///   People carry, push and drag along the direction of travel, so this frame
+///   puts the person behind or ahead of the object, not on a random side.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CanonHeading {
+    /// The object's first-frame x-axis.
+    #[default]
+    ObjectAxes,
+    /// The object's first horizontal travel in the window.
+    Travel,
+}
+
+impl CanonHeading {
+    /// `"object_axes"` or `"travel"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::ObjectAxes => "object_axes",
+            Self::Travel => "travel",
+        }
+    }
+
+    /// Parses [`Self::name`] (also accepts `object-axes`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "object_axes" | "object-axes" => Some(Self::ObjectAxes),
+            "travel" => Some(Self::Travel),
+            _ => None,
+        }
+    }
+}
 
 /// A canonical frame: `p_canonical = Rz(−yaw) · p_world − offset`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -109,6 +156,44 @@ impl CanonFrame {
         };
         let centroid = rotation * rest_centroid + translation;
         Self::anchored(yaw, centroid, centroid_xy)
+    }
+
+    /// The canonical frame of a window under `heading`: `poses` are the
+    /// window's object-to-world poses (first frame first), `rest_centroid`
+    /// the mesh's vertex mean in the object frame; the first-frame centroid
+    /// lands at `centroid_xy`.
+    pub fn for_window(
+        heading: CanonHeading,
+        poses: &[(Quat, Vec3)],
+        rest_centroid: Vec3,
+        centroid_xy: Vec2,
+    ) -> Option<Self> {
+        let first = *poses.first()?;
+        Some(match heading {
+            CanonHeading::ObjectAxes => Self::from_object_placed(first, rest_centroid, centroid_xy),
+            CanonHeading::Travel => Self::from_object_travel(poses, rest_centroid, centroid_xy),
+        })
+    }
+
+    /// [`CanonHeading::Travel`]: the first horizontal displacement of the
+    /// object centroid of at least [`TRAVEL_HEADING_M`] from its first-frame
+    /// position becomes +x; without one, [`Self::from_object_placed`] on the
+    /// first pose. `poses` must not be empty.
+    pub fn from_object_travel(
+        poses: &[(Quat, Vec3)],
+        rest_centroid: Vec3,
+        centroid_xy: Vec2,
+    ) -> Self {
+        let centroid = |(q, t): (Quat, Vec3)| q * rest_centroid + t;
+        let start = centroid(poses[0]);
+        let travel = poses.iter().skip(1).find_map(|&pose| {
+            let d = horizontal(centroid(pose) - start);
+            (d.length() >= TRAVEL_HEADING_M).then_some(d)
+        });
+        match travel {
+            Some(d) => Self::anchored(d.to_angle(), start, centroid_xy),
+            None => Self::from_object_placed(poses[0], rest_centroid, centroid_xy),
+        }
     }
 
     /// The frame with heading `yaw` in which the world point `anchor` lands at
@@ -193,4 +278,66 @@ impl YawTransform {
 /// The xy part of a vector.
 fn horizontal(v: Vec3) -> Vec2 {
     Vec2::new(v.x, v.y)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn slide(direction: Vec2, metres: f32, frames: usize, yaw: f32) -> Vec<(Quat, Vec3)> {
+        (0..frames)
+            .map(|t| {
+                let s = metres * t as f32 / (frames - 1) as f32;
+                (
+                    Quat::from_rotation_z(yaw),
+                    Vec3::new(1.0 + direction.x * s, -2.0 + direction.y * s, 0.3),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn travel_heading_points_along_the_first_displacement() {
+        let dir = Vec2::new(-0.6, 0.8);
+        let poses = slide(dir, 1.0, 60, 2.5);
+        let centroid = Vec3::new(0.1, 0.0, 0.2);
+        let frame =
+            CanonFrame::for_window(CanonHeading::Travel, &poses, centroid, Vec2::ZERO).unwrap();
+        let to = frame.to_canonical();
+        let first = to.point(poses[0].0 * centroid + poses[0].1);
+        let last = to.point(poses[59].0 * centroid + poses[59].1);
+        // First centroid at the origin, travel along +x, heights kept.
+        assert!(first.truncate().length() < 1e-5, "{first}");
+        assert!((last.x - 1.0).abs() < 1e-4 && last.y.abs() < 1e-4, "{last}");
+        assert!((last.z - first.z).abs() < 1e-6);
+        // The object's own yaw plays no part.
+        let turned = slide(dir, 1.0, 60, -1.0);
+        let other =
+            CanonFrame::for_window(CanonHeading::Travel, &turned, centroid, Vec2::ZERO).unwrap();
+        let a = frame.yaw.rem_euclid(std::f32::consts::TAU);
+        let b = other.yaw.rem_euclid(std::f32::consts::TAU);
+        assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+    }
+
+    #[test]
+    fn travel_heading_falls_back_to_the_object_axes_when_nothing_travels() {
+        let poses = slide(Vec2::X, 0.15, 60, 0.7);
+        let centroid = Vec3::ZERO;
+        let travel =
+            CanonFrame::for_window(CanonHeading::Travel, &poses, centroid, Vec2::ZERO).unwrap();
+        let axes = CanonFrame::from_object(poses[0], centroid);
+        assert_eq!(travel, axes);
+        assert!((axes.yaw - 0.7).abs() < 1e-5);
+        assert!(CanonFrame::for_window(CanonHeading::Travel, &[], centroid, Vec2::ZERO).is_none());
+    }
+
+    #[test]
+    fn heading_names_round_trip() {
+        for h in [CanonHeading::ObjectAxes, CanonHeading::Travel] {
+            assert_eq!(CanonHeading::from_name(h.name()), Some(h));
+            let json = serde_json::to_string(&h).unwrap();
+            assert_eq!(json, format!("\"{}\"", h.name()));
+        }
+        assert_eq!(CanonHeading::from_name("sideways"), None);
+    }
 }

@@ -35,6 +35,9 @@ use burn::nn::{
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
 
+mod packed;
+pub use packed::{PackError, PackedDenoiser};
+
 /// Width of the object centroid at the front of the stage-1 condition.
 pub const CENTROID_DIM: usize = 3;
 
@@ -259,6 +262,29 @@ struct StepMlp {
     linear_2: Linear,
 }
 
+impl StepMlp {
+    /// `SinusoidalPosEmb(64)` → Linear → GELU → Linear.
+    ///
+    /// # Shapes
+    /// - steps: `[B]`
+    /// - output: `[B, D]`
+    fn forward(&self, steps: Tensor<1, Int>) -> Tensor<2> {
+        let [b] = steps.dims();
+        let device = steps.device();
+        let [d_embedding, _] = self.linear_1.weight.dims(); // [in, out]
+        let half = d_embedding / 2;
+        // SinusoidalPosEmb: freq_i = exp(-ln(10000)/(half-1) · i), in f32 as torch does.
+        let scale = (10000f64.ln() / (half - 1) as f64) as f32;
+        let freqs: Vec<f32> = (0..half).map(|i| (i as f32 * -scale).exp()).collect();
+        let freqs =
+            Tensor::<1>::from_data(TensorData::new(freqs, [half]), &device).unsqueeze_dim::<2>(0); // [1, 32]
+        let angles = steps.float().reshape([b, 1]) * freqs; // [B, 32]
+        let embedding = Tensor::cat(vec![angles.clone().sin(), angles.cos()], 1); // [B, 64]
+        self.linear_2
+            .forward(self.activation.forward(self.linear_1.forward(embedding)))
+    }
+}
+
 /// Post-LN multi-head self-attention (`MultiHeadAttention`).
 #[derive(Module, Debug)]
 struct SelfAttention {
@@ -451,20 +477,7 @@ impl Denoiser {
     /// - steps: `[B]`
     /// - output: `[B, D]`
     fn step_embedding(&self, steps: Tensor<1, Int>) -> Tensor<2> {
-        let [b] = steps.dims();
-        let device = steps.device();
-        let [d_embedding, _] = self.time_mlp.linear_1.weight.dims(); // [in, out]
-        let half = d_embedding / 2;
-        // SinusoidalPosEmb: freq_i = exp(-ln(10000)/(half-1) · i), in f32 as torch does.
-        let scale = (10000f64.ln() / (half - 1) as f64) as f32;
-        let freqs: Vec<f32> = (0..half).map(|i| (i as f32 * -scale).exp()).collect();
-        let freqs =
-            Tensor::<1>::from_data(TensorData::new(freqs, [half]), &device).unsqueeze_dim::<2>(0); // [1, 32]
-        let angles = steps.float().reshape([b, 1]) * freqs; // [B, 32]
-        let embedding = Tensor::cat(vec![angles.clone().sin(), angles.cos()], 1); // [B, 64]
-        let mlp = &self.time_mlp;
-        mlp.linear_2
-            .forward(mlp.activation.forward(mlp.linear_1.forward(embedding)))
+        self.time_mlp.forward(steps)
     }
 
     /// The frozen position table `[max_timesteps + 1, D]` (for checks at import).

@@ -371,6 +371,10 @@ pub fn import_bundle(
         overlap_frames: DEFAULT_OVERLAP_FRAMES,
         schedule: Schedule::reference(),
         object_placement: REFERENCE_OBJECT_PLACEMENT,
+        // The released weights were trained in the person's frame; the
+        // object's axes are the best stand-in there is at synthesis time.
+        canonical_heading: crate::canon::CanonHeading::ObjectAxes,
+        packed: Default::default(),
     };
     bundle.save(out)?;
     Ok(BundleImportReport {

@@ -20,6 +20,7 @@ pub mod data;
 pub mod denoiser;
 pub mod eval;
 pub mod import;
+pub mod matmul;
 pub mod normalize;
 pub mod pipeline;
 pub mod rng;

@@ -350,11 +350,15 @@ impl Context<'_> {
 
         // Canonical frame and BPS.
         progress(report(Stage::Bps, 0, 1));
-        let frame = CanonFrame::from_object_placed(
-            poses[range.start],
+        let frame = CanonFrame::for_window(
+            bundle.canonical_heading,
+            &poses[range.clone()],
             self.encoder.rest_centroid(),
             bundle.object_placement,
-        );
+        )
+        .ok_or_else(|| PipelineError::Options {
+            reason: format!("window {k} has no frames"),
+        })?;
         let to_canonical = frame.to_canonical();
         let canonical: Vec<(Quat, Vec3)> = poses[range.clone()]
             .iter()
@@ -403,7 +407,7 @@ impl Context<'_> {
                 progress(report(Stage::Bps, 1, 1));
                 let encoded1 = bundle.stage1.encode_condition(cond1);
                 let hands = self.sample(
-                    &bundle.stage1,
+                    Stage::Stage1,
                     encoded1,
                     frame_mask.clone(),
                     inpaint1.as_ref(),
@@ -492,7 +496,7 @@ impl Context<'_> {
             self.device,
         );
         let body = self.sample(
-            &bundle.stage2,
+            Stage::Stage2,
             cond2,
             frame_mask,
             inpaint2.as_ref(),
@@ -574,7 +578,7 @@ impl Context<'_> {
     #[allow(clippy::too_many_arguments)]
     fn sample(
         &self,
-        model: &crate::denoiser::Denoiser,
+        stage: Stage,
         cond: Tensor<3>,
         frame_mask: Option<Tensor<2>>,
         inpaint: Option<&Inpaint>,
@@ -591,10 +595,29 @@ impl Context<'_> {
         };
         let b = shape[0];
         let device = self.device;
+        let (model, packed) = match stage {
+            Stage::Stage1 => (&self.bundle.stage1, self.bundle.packed().map(|p| &p[0])),
+            _ => (&self.bundle.stage2, self.bundle.packed().map(|p| &p[1])),
+        };
+        // The packed forward wants plain buffers: convert the condition and
+        // the mask once per run, not once per step.
+        let packed = match packed {
+            Some(p) => {
+                let mask = match &frame_mask {
+                    Some(m) => Some(to_vec(m.clone().unsqueeze_dim::<3>(2))?),
+                    None => None,
+                };
+                Some((p, to_vec(cond.clone())?, mask))
+            }
+            None => None,
+        };
         let mut denoise = |x_t: Tensor<3>, t: usize| {
             let steps =
                 Tensor::<1, Int>::from_data(TensorData::new(vec![t as i64; b], [b]), device);
-            model.forward_encoded(x_t, cond.clone(), steps, frame_mask.clone())
+            match &packed {
+                Some((p, cond, mask)) => p.forward(x_t, cond, steps, mask.as_deref()),
+                None => model.forward_encoded(x_t, cond.clone(), steps, frame_mask.clone()),
+            }
         };
         let mut noise = RowNoise::new(&seeds);
         let out = match self.options.sampler {
@@ -673,7 +696,7 @@ fn check_bundle(bundle: &ModelBundle) -> Result<(), PipelineError> {
             bundle.stage2_config.d_feats
         ));
     }
-    debug_assert_eq!(JOINT_POSITION_DIM + ROTATED_JOINT_COUNT * 6, BODY_DIM);
+    const { assert!(JOINT_POSITION_DIM + ROTATED_JOINT_COUNT * 6 == BODY_DIM) };
     Ok(())
 }
 

@@ -114,6 +114,8 @@ fn a_saved_bundle_loads_back_identically() {
         overlap_frames: 30,
         schedule: Schedule::reference(),
         object_placement: glam::Vec2::new(0.0, -0.5),
+        canonical_heading: omomo::canon::CanonHeading::Travel,
+        packed: Default::default(),
     };
     let dir = std::env::temp_dir().join(format!("omomo-bundle-test-{}", std::process::id()));
     bundle.save(&dir).expect("save");
@@ -127,6 +129,8 @@ fn a_saved_bundle_loads_back_identically() {
     assert_eq!(loaded.basis, bundle.basis);
     assert_eq!(loaded.sampler, bundle.sampler);
     assert_eq!(loaded.object_placement, bundle.object_placement);
+    assert_eq!(loaded.canonical_heading, bundle.canonical_heading);
+    assert!(loaded.packed().is_some(), "both stages pack for sampling");
 
     let (b, t) = (1, 12);
     let steps = Tensor::<1, Int>::from_data(TensorData::new(vec![321i64], [1]), &device);

@@ -5,10 +5,30 @@
 mod parity_support;
 
 use burn::prelude::*;
+use omomo::denoiser::PackedDenoiser;
 use omomo::import::import_denoiser;
 use parity_support::*;
 
 const TOLERANCE: f32 = 1e-4;
+
+/// The packed sampling forward on the same inputs (condition encoded by the
+/// burn module, as the pipeline does).
+fn packed_forward(
+    model: &omomo::denoiser::Denoiser,
+    x: Tensor<3>,
+    cond_raw: Tensor<3>,
+    steps: Tensor<1, Int>,
+    mask: Option<Tensor<2>>,
+) -> Tensor<3> {
+    let packed = PackedDenoiser::new(model, 1e-5).expect("pack");
+    let cond: Vec<f32> = model
+        .encode_condition(cond_raw)
+        .into_data()
+        .try_into_vec()
+        .expect("f32");
+    let mask: Option<Vec<f32>> = mask.map(|m| m.into_data().try_into_vec().expect("f32"));
+    packed.forward(x, &cond, steps, mask.as_deref())
+}
 
 fn steps(doc: &serde_json::Value, device: &Device) -> Tensor<1, Int> {
     let steps: Vec<i64> = usizes(&doc["steps"])
@@ -41,9 +61,25 @@ fn stage1_matches_pytorch_with_and_without_padding() {
     assert!(diff < TOLERANCE, "stage 1 forward differs by {diff}");
 
     let mask = frame_mask(&usizes(&doc["seq_len"]), frames, &device);
-    let out = model.forward(x, cond, steps(&doc, &device), Some(mask));
+    let out = model.forward(
+        x.clone(),
+        cond.clone(),
+        steps(&doc, &device),
+        Some(mask.clone()),
+    );
     let diff = max_abs_diff(out, &floats(&doc["stage1_forward_masked"]));
     assert!(diff < TOLERANCE, "stage 1 masked forward differs by {diff}");
+
+    // The packed kernels used for sampling give PyTorch's outputs too.
+    let out = packed_forward(&model, x.clone(), cond.clone(), steps(&doc, &device), None);
+    let diff = max_abs_diff(out, &floats(&doc["stage1_forward"]));
+    assert!(diff < TOLERANCE, "stage 1 packed forward differs by {diff}");
+    let out = packed_forward(&model, x, cond, steps(&doc, &device), Some(mask));
+    let diff = max_abs_diff(out, &floats(&doc["stage1_forward_masked"]));
+    assert!(
+        diff < TOLERANCE,
+        "stage 1 packed masked forward differs by {diff}"
+    );
 }
 
 #[test]
@@ -62,9 +98,25 @@ fn stage2_matches_pytorch_with_and_without_padding() {
     assert!(diff < TOLERANCE, "stage 2 forward differs by {diff}");
 
     let mask = frame_mask(&usizes(&doc["seq_len2"]), frames, &device);
-    let out = model.forward(x, cond, steps(&doc, &device), Some(mask));
+    let out = model.forward(
+        x.clone(),
+        cond.clone(),
+        steps(&doc, &device),
+        Some(mask.clone()),
+    );
     let diff = max_abs_diff(out, &floats(&doc["stage2_forward_masked"]));
     assert!(diff < TOLERANCE, "stage 2 masked forward differs by {diff}");
+
+    // The packed kernels used for sampling give PyTorch's outputs too.
+    let out = packed_forward(&model, x.clone(), cond.clone(), steps(&doc, &device), None);
+    let diff = max_abs_diff(out, &floats(&doc["stage2_forward"]));
+    assert!(diff < TOLERANCE, "stage 2 packed forward differs by {diff}");
+    let out = packed_forward(&model, x, cond, steps(&doc, &device), Some(mask));
+    let diff = max_abs_diff(out, &floats(&doc["stage2_forward_masked"]));
+    assert!(
+        diff < TOLERANCE,
+        "stage 2 packed masked forward differs by {diff}"
+    );
 }
 
 #[test]

@@ -6,6 +6,7 @@ use burn::prelude::*;
 use motion_format::Skeleton;
 use motion_format::synthetic::walk_with_box;
 use omomo::bps::BpsBasis;
+use omomo::canon::CanonHeading;
 use omomo::denoiser::DenoiserConfig;
 use omomo::train::samples::{TrainSequence, canonical_windows, joint_stats};
 use omomo::train::{Stage, TrainConfig, TrainData, TrainError, train_stage};
@@ -54,7 +55,7 @@ fn config(stage: Stage, steps: usize) -> TrainConfig {
 fn stage2_loss_falls_and_a_checkpoint_resumes() {
     let seqs = sequences();
     let basis = BpsBasis::reference();
-    let windows = canonical_windows(&seqs, &basis, false).unwrap();
+    let windows = canonical_windows(&seqs, &basis, false, CanonHeading::Travel).unwrap();
     assert_eq!(windows.len(), 3 + 3 + 3); // 150, 170, 190 frames at stride 60
     let stats = joint_stats(&windows).unwrap();
     let data = TrainData::new(Stage::Body, &windows[..7], &windows[7..], stats).unwrap();
@@ -87,7 +88,7 @@ fn stage2_loss_falls_and_a_checkpoint_resumes() {
     // A checkpoint of another stage is refused.
     let other = TrainData::new(
         Stage::Palms,
-        &canonical_windows(&seqs, &basis, true).unwrap(),
+        &canonical_windows(&seqs, &basis, true, CanonHeading::Travel).unwrap(),
         &[],
         joint_stats(&windows).unwrap(),
     )
@@ -105,7 +106,7 @@ fn stage2_loss_falls_and_a_checkpoint_resumes() {
 fn stage1_trains_on_bps_and_mismatched_configs_are_refused() {
     let seqs = sequences();
     let basis = BpsBasis::reference();
-    let windows = canonical_windows(&seqs, &basis, true).unwrap();
+    let windows = canonical_windows(&seqs, &basis, true, CanonHeading::Travel).unwrap();
     let stats = joint_stats(&windows).unwrap();
     let data = TrainData::new(Stage::Palms, &windows, &[], stats.clone()).unwrap();
     let device = Device::flex();
@@ -120,6 +121,6 @@ fn stage1_trains_on_bps_and_mismatched_configs_are_refused() {
         Err(TrainError::Config { .. })
     ));
     // Stage-1 data without BPS.
-    let no_bps = canonical_windows(&seqs, &basis, false).unwrap();
+    let no_bps = canonical_windows(&seqs, &basis, false, CanonHeading::Travel).unwrap();
     assert!(TrainData::new(Stage::Palms, &no_bps, &[], stats).is_err());
 }

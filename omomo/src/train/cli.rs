@@ -17,6 +17,7 @@ use crate::bps::BpsBasis;
 use crate::bundle::{
     DEFAULT_OVERLAP_FRAMES, ModelBundle, REFERENCE_WINDOW_FRAMES, SamplerDefaults,
 };
+use crate::canon::CanonHeading;
 use crate::data::Split;
 use crate::data::store::load_dataset;
 use crate::denoiser::{Denoiser, DenoiserConfig};
@@ -77,13 +78,10 @@ pub struct TrainArgs {
     pub seed: u64,
     /// Bundle id written into `config.json`.
     pub bundle_id: String,
-}
-
-/// Statistics of the canonical training windows of `seqs`, as saved.
-pub fn stats_for(seqs: &[TrainSequence], basis: &BpsBasis) -> Result<JointStats, TrainError> {
-    // Joint statistics do not depend on BPS; windows are cut the same way.
-    let windows = canonical_windows(seqs, basis, false)?;
-    joint_stats(&windows)
+    /// Canonical heading rule of the training windows, written into the
+    /// bundle (train both stages of one bundle with the same rule; a stage 2
+    /// trained with `ObjectAxes` saw every heading and serves either).
+    pub heading: CanonHeading,
 }
 
 fn read_stats(path: &Path) -> Result<Option<JointStats>, TrainError> {
@@ -173,7 +171,12 @@ fn load_stage(
 
 /// Writes the bundle into `out` when both stages and `stats.json` are
 /// there; returns whether it did.
-pub fn assemble_bundle(out: &Path, id: &str, device: &Device) -> Result<bool, TrainError> {
+pub fn assemble_bundle(
+    out: &Path,
+    id: &str,
+    heading: CanonHeading,
+    device: &Device,
+) -> Result<bool, TrainError> {
     let (Some((c1, m1)), Some((c2, m2)), Some(stats)) = (
         load_stage(out, Stage::Palms, device)?,
         load_stage(out, Stage::Body, device)?,
@@ -193,8 +196,10 @@ pub fn assemble_bundle(out: &Path, id: &str, device: &Device) -> Result<bool, Tr
         window_frames: REFERENCE_WINDOW_FRAMES,
         overlap_frames: DEFAULT_OVERLAP_FRAMES,
         schedule: Schedule::cosine(REFERENCE_TIMESTEPS),
-        // Trained in the object's canonical frame (`CanonFrame::from_object`).
+        // Trained in the object's canonical frame (`CanonFrame::for_window`).
         object_placement: glam::Vec2::ZERO,
+        canonical_heading: heading,
+        packed: Default::default(),
     };
     bundle.save(out)?;
     Ok(true)
@@ -218,8 +223,8 @@ pub fn run(
     let val_seqs = to_seqs(Split::Validation)?;
     let basis = BpsBasis::reference();
     let with_bps = args.stage == Stage::Palms;
-    let train_windows = canonical_windows(&train_seqs, &basis, with_bps)?;
-    let val_windows = canonical_windows(&val_seqs, &basis, with_bps)?;
+    let train_windows = canonical_windows(&train_seqs, &basis, with_bps, args.heading)?;
+    let val_windows = canonical_windows(&val_seqs, &basis, with_bps, args.heading)?;
     let stats_path = args.out_dir.join("stats.json");
     let stats = match read_stats(&stats_path)? {
         Some(s) => s,
@@ -250,6 +255,6 @@ pub fn run(
     );
     let outcome = train_stage(&cfg, &data, device, progress)?;
     save_stage(&args.out_dir, args.stage, &cfg.model, &outcome.ema_model)?;
-    assemble_bundle(&args.out_dir, &args.bundle_id, device)?;
+    assemble_bundle(&args.out_dir, &args.bundle_id, args.heading, device)?;
     Ok(outcome)
 }

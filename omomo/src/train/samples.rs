@@ -22,7 +22,7 @@ use motion_format::{JOINT_COUNT, ROTATED_JOINT_COUNT};
 use rayon::prelude::*;
 
 use crate::bps::{BpsBasis, BpsEncoder};
-use crate::canon::CanonFrame;
+use crate::canon::{CanonFrame, CanonHeading};
 use crate::normalize::{HAND_DIMS, JOINT_POSITION_DIM, JointStats};
 
 use super::TrainError;
@@ -99,9 +99,18 @@ fn cut(
     basis: &BpsBasis,
     (start, end): (usize, usize),
     with_bps: bool,
+    heading: CanonHeading,
 ) -> Result<CanonWindow, TrainError> {
     let encoder = BpsEncoder::new(basis, &seq.vertices)?;
-    let frame = CanonFrame::from_object(seq.object[start], encoder.rest_centroid());
+    let frame = CanonFrame::for_window(
+        heading,
+        &seq.object[start..end],
+        encoder.rest_centroid(),
+        glam::Vec2::ZERO,
+    )
+    .ok_or_else(|| TrainError::Data {
+        reason: format!("empty window {start}..{end}"),
+    })?;
     let to = frame.to_canonical();
     let mut joints = seq.joints[start..end].to_vec();
     to.joint_frames_in_place(&mut joints);
@@ -136,11 +145,13 @@ fn cut(
 }
 
 /// Cuts and canonicalises every window of every sequence (in parallel);
-/// BPS features (stage 1 only, the expensive part) when `with_bps`.
+/// BPS features (stage 1 only, the expensive part) when `with_bps`; each
+/// window's heading by the rule `heading` (the bundle records it).
 pub fn canonical_windows(
     seqs: &[TrainSequence],
     basis: &BpsBasis,
     with_bps: bool,
+    heading: CanonHeading,
 ) -> Result<Vec<CanonWindow>, TrainError> {
     for (i, s) in seqs.iter().enumerate() {
         let n = s.joints.len();
@@ -164,7 +175,7 @@ pub fn canonical_windows(
         })
         .collect();
     jobs.par_iter()
-        .map(|&(i, w)| cut(&seqs[i], basis, w, with_bps))
+        .map(|&(i, w)| cut(&seqs[i], basis, w, with_bps, heading))
         .collect()
 }
 

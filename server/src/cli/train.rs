@@ -7,6 +7,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use burn::prelude::Device;
+use omomo::canon::CanonHeading;
 use omomo::train::cli::{ModelPreset, TrainArgs};
 use omomo::train::{ProgressEvent, Stage, TrainProgress};
 
@@ -40,6 +41,11 @@ pub struct Args {
     /// Model id written into the bundle.
     #[arg(long, default_value = "omomo-custom")]
     pub id: String,
+    /// Canonical heading of each window: `travel` (the object's direction of
+    /// travel becomes +x; the default model's stage 1) or `object_axes`
+    /// (the object's own x-axis). Train both stages of a bundle with one rule.
+    #[arg(long, default_value = "travel")]
+    pub heading: String,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -47,6 +53,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("unknown stage {}: use 1 or 2", args.stage))?;
     let preset = ModelPreset::from_name(&args.config)
         .with_context(|| format!("unknown config `{}`: use small or reference", args.config))?;
+    let heading = CanonHeading::from_name(&args.heading).with_context(|| {
+        format!(
+            "unknown heading `{}`: use travel or object_axes",
+            args.heading
+        )
+    })?;
     if args.steps == 0 {
         anyhow::bail!("--steps must be at least 1");
     }
@@ -60,6 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         max_wall_s: args.max_seconds,
         seed: args.seed,
         bundle_id: args.id.clone(),
+        heading,
     };
     let device = Device::flex();
     let outcome = omomo::train::cli::run(&train_args, &device, &mut print_progress)
