@@ -49,8 +49,20 @@ impl PackedMatrix {
     /// If `b` is too short for the strides (a programming error: callers
     /// pass tensors of known shape).
     pub fn new(b: &[f32], k: usize, n: usize, row_stride: usize, col_stride: usize) -> Self {
+        Self::with_kernel(b, k, n, row_stride, col_stride, avx512())
+    }
+
+    /// [`Self::new`] for the AVX-512 kernel (`simd`, only if the CPU has
+    /// it) or the portable `gemm` path.
+    fn with_kernel(
+        b: &[f32],
+        k: usize,
+        n: usize,
+        row_stride: usize,
+        col_stride: usize,
+        simd: bool,
+    ) -> Self {
         let at = |row: usize, col: usize| b[row * row_stride + col * col_stride];
-        let simd = avx512();
         let data = if simd {
             let panels = n.div_ceil(NR);
             let mut data = vec![0f32; panels * k * NR];
@@ -108,11 +120,16 @@ impl PackedMatrix {
     }
 }
 
-/// Whether the AVX-512 kernel runs on this CPU.
+/// Whether the AVX-512 kernel runs on this CPU (and `OMOMO_MATMUL` is not
+/// `portable`, which forces the `gemm` crate path, e.g. to compare).
 pub fn avx512() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        std::arch::is_x86_feature_detected!("avx512f")
+        static DETECTED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+        *DETECTED.get_or_init(|| {
+            std::arch::is_x86_feature_detected!("avx512f")
+                && std::env::var("OMOMO_MATMUL").as_deref() != Ok("portable")
+        })
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -404,8 +421,9 @@ mod tests {
         ] {
             let (a, b, bias) = (values(m * k, 1), values(k * n, 2), values(n, 3));
             let want = reference(&a, m, k, &b, n, &bias);
-            for parallel in [false, true] {
-                let packed = PackedMatrix::row_major(&b, k, n).with_bias(&bias);
+            for (parallel, simd) in [(false, true), (true, true), (false, false), (true, false)] {
+                let packed =
+                    PackedMatrix::with_kernel(&b, k, n, n, 1, simd && avx512()).with_bias(&bias);
                 let mut got = vec![f32::NAN; m * n];
                 matmul(&a, m, k, &packed, &mut got, n, parallel);
                 let worst = got
@@ -432,15 +450,17 @@ mod tests {
             .map(|(j, kk)| b[kk * n + j])
             .collect();
         let want = reference(&a, m, k, &b, n, &vec![0.0; n]);
-        let packed = PackedMatrix::new(&b_t, k, n, 1, k);
-        let ldc = n + 3;
-        let mut got = vec![7.0f32; m * ldc];
-        matmul(&a_wide, m, 25, &packed, &mut got, ldc, true);
-        for i in 0..m {
-            for j in 0..n {
-                assert!((got[i * ldc + j] - want[i * n + j]).abs() < 1e-4);
+        for simd in [true, false] {
+            let packed = PackedMatrix::with_kernel(&b_t, k, n, 1, k, simd && avx512());
+            let ldc = n + 3;
+            let mut got = vec![7.0f32; m * ldc];
+            matmul(&a_wide, m, 25, &packed, &mut got, ldc, true);
+            for i in 0..m {
+                for j in 0..n {
+                    assert!((got[i * ldc + j] - want[i * n + j]).abs() < 1e-4);
+                }
+                assert_eq!(&got[i * ldc + n..(i + 1) * ldc], &[7.0; 3]);
             }
-            assert_eq!(&got[i * ldc + n..(i + 1) * ldc], &[7.0; 3]);
         }
     }
 }
