@@ -7,6 +7,8 @@ port of the reference does) and one tree on the rest mesh queried with the
 basis mapped into the object frame (what omomo does).
 
 Usage: python3 tools/bench_bps.py   (numpy, scipy; needs omomo's fixture basis)
+Writes tools/bench_bps.json, which `cargo bench -p omomo --bench denoiser`
+prints next to its own BPS row.
 """
 
 import json
@@ -87,6 +89,19 @@ def main():
             out.append(centred[idx] @ rot.T - basis)
         return out
 
+    def brute_force(frames=4):
+        out = []
+        for rot, t in poses[:frames]:
+            moved = verts @ rot.T + t
+            q = basis + moved.mean(0)
+            best = np.empty(len(q), dtype=np.int64)
+            for s in range(0, len(q), 128):  # chunks keep the distance matrix small
+                d = ((q[s:s + 128, None, :] - moved[None, :, :]) ** 2).sum(-1)
+                best[s:s + 128] = d.argmin(1)
+            out.append(moved[best] - q)
+        return out
+
+    ms_c, cpu_c, _ = best_of(1, brute_force)
     ms_a, cpu_a, a = best_of(3, per_frame_trees)
     ms_b, cpu_b, b = best_of(3, one_tree)
     err = max(np.abs(np.linalg.norm(x, axis=1) - np.linalg.norm(y, axis=1)).max() for x, y in zip(a, b))
@@ -95,7 +110,19 @@ def main():
     print("|----------------------------|---------|----------|----------------------|")
     print(f"| tree per frame (reference) | {ms_a:7.1f} | {ms_a / FRAMES:8.3f} | {cpu_a:20.0f} |")
     print(f"| one tree, rotated queries  | {ms_b:7.1f} | {ms_b / FRAMES:8.3f} | {cpu_b:20.0f} |")
+    print(f"| numpy brute force (4 frames)| {ms_c:7.1f} | {ms_c / 4:8.3f} | {cpu_c:20.0f} |")
     print(f"max |distance| difference between the two: {err:.2e} m")
+    out = {
+        "scipy": __import__("scipy").__version__,
+        "numpy": np.__version__,
+        "frames": FRAMES,
+        "vertices": len(verts),
+        "ckdtree_per_frame_ms": ms_a,
+        "ckdtree_one_tree_ms": ms_b,
+        "numpy_brute_force_ms_per_frame": ms_c / 4,
+    }
+    with open(os.path.join(HERE, "bench_bps.json"), "w") as f:
+        json.dump(out, f, indent=1)
 
 
 if __name__ == "__main__":

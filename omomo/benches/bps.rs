@@ -9,42 +9,12 @@ use std::time::Instant;
 use glam::{Quat, Vec3};
 use omomo::bps::{BpsBasis, BpsEncoder, encode_frames_brute_force};
 
-const FRAMES: usize = 120;
-const RINGS: usize = 250;
-const SEGMENTS: usize = 200;
+const FRAMES: usize = bps_scene::FRAMES;
 /// Frames timed for the exhaustive search (it is ~1000× slower).
 const BRUTE_FORCE_FRAMES: usize = 4;
-
-/// A bumpy ellipsoid, 0.7 × 0.5 × 0.4 m, 50 000 vertices on a (θ, φ) grid.
-fn mesh() -> Vec<Vec3> {
-    let mut vertices = Vec::with_capacity(RINGS * SEGMENTS);
-    for i in 0..RINGS {
-        let theta = std::f64::consts::PI * (i as f64 + 0.5) / RINGS as f64;
-        for j in 0..SEGMENTS {
-            let phi = 2.0 * std::f64::consts::PI * j as f64 / SEGMENTS as f64;
-            let bump = 1.0 + 0.05 * (5.0 * phi).sin() * (3.0 * theta).sin();
-            vertices.push(
-                glam::DVec3::new(
-                    0.35 * bump * theta.sin() * phi.cos(),
-                    0.25 * bump * theta.sin() * phi.sin(),
-                    0.2 * bump * theta.cos() + 0.2,
-                )
-                .as_vec3(),
-            );
-        }
-    }
-    vertices
-}
-
-/// A slow tumble and drift, frame `k`.
-fn pose(k: usize) -> (Quat, Vec3) {
-    let k = k as f32;
-    let axis = Vec3::new((0.1 * k).sin(), (0.07 * k).cos(), 0.5).normalize();
-    (
-        Quat::from_axis_angle(axis, 0.05 * k),
-        Vec3::new(0.01 * k, 0.5, 0.8),
-    )
-}
+#[path = "support/bps_scene.rs"]
+mod bps_scene;
+use bps_scene::{mesh, pose};
 
 /// CPU time of this process (all threads), ms, from `/proc/self/stat`
 /// (`utime + stime`, in 100 Hz ticks); `None` off Linux. On a shared machine

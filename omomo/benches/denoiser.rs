@@ -182,6 +182,30 @@ fn layer_breakdown(device: &Device) -> Vec<(String, f64)> {
     rows
 }
 
+#[path = "support/bps_scene.rs"]
+mod bps_scene;
+
+/// `tools/<name>.json` (written by the Python benches), if present.
+fn tools_json(name: &str) -> Option<serde_json::Value> {
+    let path = format!("{}/../tools/{name}", env!("CARGO_MANIFEST_DIR"));
+    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+}
+
+/// Best of 5: BPS of the shared scene (120 frames, 50k vertices), ms.
+fn bps_ms() -> f64 {
+    let basis = omomo::bps::BpsBasis::reference();
+    let vertices = bps_scene::mesh();
+    let poses: Vec<_> = (0..bps_scene::FRAMES).map(bps_scene::pose).collect();
+    let encoder = omomo::bps::BpsEncoder::new(&basis, &vertices).expect("encoder");
+    (0..5)
+        .map(|_| {
+            let start = Instant::now();
+            black_box(encoder.encode(&poses).expect("encode"));
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// The shipped default bundle (`models/default`).
 fn shipped_bundle(device: &Device) -> ModelBundle {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/default");
@@ -281,7 +305,7 @@ fn main() {
         omomo::matmul::avx512()
     );
     println!(
-        "| measurement | omomo packed (sampling path) median (min) ms | burn flex median (min) ms | PyTorch CPU median ms | PyTorch / packed |"
+        "| measurement | omomo (packed sampling path) median (min) ms | burn-flex module median (min) ms | reference ms (PyTorch CPU / scipy / numpy) | reference ÷ omomo (> 1: we are faster) |"
     );
     println!("|---|---|---|---|---|");
     let mut per_call = [0.0f64; 2];
@@ -319,14 +343,26 @@ fn main() {
         "| one window, both stages, DDPM-1000 (estimated: 1000 x per-call) | {:.0} | - | - | - |",
         1000.0 * (per_call[0] + per_call[1])
     );
-    if let Some(t) = &torch {
-        println!("(PyTorch: torch {}, {} threads)", t["torch"], t["threads"]);
-    }
-    println!();
+    let ours = bps_ms();
+    let scipy = tools_json("bench_bps.json");
+    let scipy_ms = |key: &str| scipy.as_ref().and_then(|s| s[key].as_f64());
+    let fmt = |v: Option<f64>| v.map_or_else(|| "n/a".to_string(), |v| format!("{v:.1}"));
     println!(
-        "| 60 s capture (1800 frames, 20 windows) end to end, `synthesize` | sampler | wall s | × real time | peak RSS MiB |"
+        "| BPS, 120 frames, 50k-vertex mesh (vs scipy cKDTree, a tree per frame) | {ours:.1} | - | {} | {} |",
+        fmt(scipy_ms("ckdtree_per_frame_ms")),
+        scipy_ms("ckdtree_per_frame_ms").map_or("-".into(), |t| format!("{:.2}", t / ours))
     );
-    println!("|---|---|---|---|---|");
+    println!(
+        "| same, vs cKDTree on the rest mesh with rotated queries (our method) | {ours:.1} | - | {} | {} |",
+        fmt(scipy_ms("ckdtree_one_tree_ms")),
+        scipy_ms("ckdtree_one_tree_ms").map_or("-".into(), |t| format!("{:.2}", t / ours))
+    );
+    println!(
+        "| same, vs numpy brute force (120 × its per-frame time) | {ours:.1} | - | {} | {} |",
+        fmt(scipy_ms("numpy_brute_force_ms_per_frame").map(|v| v * 120.0)),
+        scipy_ms("numpy_brute_force_ms_per_frame")
+            .map_or("-".into(), |t| format!("{:.0}", t * 120.0 / ours))
+    );
     let shipped = shipped_bundle(&device);
     for (name, bundle) in [
         (
@@ -364,12 +400,23 @@ fn main() {
         let wall = start.elapsed().as_secs_f64();
         black_box(motions);
         println!(
-            "| {name} | {:?} | {wall:.1} | {:.1} | {:.0} |",
+            "| 60 s capture (1800 frames, 20 windows) end to end, {name}, {:?}: {:.1}× real time, peak RSS {:.0} MiB | {:.0} | - | - | - |",
             options.sampler,
             60.0 / wall,
-            peak_rss_mib()
+            peak_rss_mib(),
+            wall * 1e3
         );
     }
+    if let Some(t) = &torch {
+        println!("(PyTorch: torch {}, {} threads", t["torch"], t["threads"]);
+    }
+    if let Some(s) = &scipy {
+        println!(
+            " scipy {}, numpy {}, workers = all cores)",
+            s["scipy"], s["numpy"]
+        );
+    }
+
     println!();
     println!("| one decoder layer, B=1, 121 tokens | median ms |");
     println!("|---|---|");
