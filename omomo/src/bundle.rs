@@ -127,14 +127,19 @@ pub struct SamplerDefaults {
     pub kind: SamplerKind,
     /// η of DDIM (0 = deterministic).
     pub ddim_eta: f64,
+    /// Stage-1 candidates per sample
+    /// ([`crate::pipeline::SynthesisOptions::stage1_candidates`]).
+    pub stage1_candidates: usize,
 }
 
 impl Default for SamplerDefaults {
-    /// DDIM-50 with η = 0: the reference's DDPM-1000 costs 20× more.
+    /// DDIM-50 with η = 0: the reference's DDPM-1000 costs 20× more; one
+    /// stage-1 draw per sample, as the reference.
     fn default() -> Self {
         Self {
             kind: SamplerKind::Ddim { steps: 50 },
             ddim_eta: 0.0,
+            stage1_candidates: 1,
         }
     }
 }
@@ -209,10 +214,17 @@ pub struct BundleConfigFile {
     /// Canonical floor position of the object's first-frame centroid.
     #[serde(default)]
     pub object_placement_xy: [f32; 2],
+    /// Stage-1 candidates per sample (1 when missing).
+    #[serde(default = "one")]
+    pub stage1_candidates: usize,
     /// `"object_axes"` (the default, also for files without the key) or
     /// `"travel"` ([`CanonHeading`]).
     #[serde(default)]
     pub canonical_heading: CanonHeading,
+}
+
+fn one() -> usize {
+    1
 }
 
 /// `bps.json`, version 1.
@@ -321,6 +333,7 @@ impl ModelBundle {
             sampler: SamplerDefaults {
                 kind,
                 ddim_eta: config.ddim_eta,
+                stage1_candidates: config.stage1_candidates.max(1),
             },
             window_frames: config.window_frames,
             overlap_frames: config.overlap_frames,
@@ -356,6 +369,7 @@ impl ModelBundle {
             overlap_frames: self.overlap_frames,
             bps_basis: if reference { "reference" } else { "file" }.to_string(),
             object_placement_xy: self.object_placement.to_array(),
+            stage1_candidates: self.sampler.stage1_candidates,
             canonical_heading: self.canonical_heading,
         };
         write_json(&dir.join(CONFIG_FILE), &config)?;

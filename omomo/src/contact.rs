@@ -207,6 +207,30 @@ pub struct ContactResult {
     pub left_distance: Vec<f32>,
     /// Distance of the *input* right palm to the nearest vertex, per frame.
     pub right_distance: Vec<f32>,
+    /// Frames in which the object moves (hysteresis mode; empty otherwise).
+    pub object_moving: Vec<bool>,
+}
+
+impl ContactResult {
+    /// How far the *input* palms are from holding a moving object: the mean
+    /// over frames in which the object moves (every frame if none is flagged)
+    /// of both palms' distances to the surface, each capped at 1 m. A person
+    /// who moves an object has a hand on it, so lower is more plausible.
+    pub fn hold_cost(&self) -> f32 {
+        let (mut sum, mut count) = (0.0f32, 0usize);
+        for (t, (l, r)) in self
+            .left_distance
+            .iter()
+            .zip(&self.right_distance)
+            .enumerate()
+        {
+            if self.object_moving.is_empty() || self.object_moving[t] {
+                sum += l.min(1.0) + r.min(1.0);
+                count += 1;
+            }
+        }
+        if count == 0 { 0.0 } else { sum / count as f32 }
+    }
 }
 
 /// Contact processing against one rigid object mesh (the nearest-vertex tree
@@ -356,6 +380,7 @@ impl ContactSolver {
                 .collect(),
             left_distance,
             right_distance,
+            object_moving: moving,
         })
     }
 }

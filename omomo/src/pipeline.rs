@@ -64,6 +64,11 @@ pub struct SynthesisOptions {
     pub contact_mode: ContactMode,
     /// Which [`ObjectTrack`] segment; `None` = the longest.
     pub segment: Option<usize>,
+    /// Stage-1 palm trajectories drawn per sample and window; the one whose
+    /// palms are nearest the object while it moves
+    /// ([`crate::contact::ContactResult::hold_cost`]) is kept. 1 = plain
+    /// sampling.
+    pub stage1_candidates: usize,
 }
 
 impl Default for SynthesisOptions {
@@ -74,6 +79,7 @@ impl Default for SynthesisOptions {
             seed: 0,
             contact_mode: ContactMode::default(),
             segment: None,
+            stage1_candidates: 1,
         }
     }
 }
@@ -403,19 +409,50 @@ impl Context<'_> {
                 row.repeat(samples) // [S, W, 6]
             }
             None => {
-                let cond1 = self.stage1_condition(&canonical)?; // [S, W, 3075]
+                // Candidates: rows s·K + c, candidate 0 with the seeds of
+                // plain sampling.
+                let candidates = self.options.stage1_candidates.max(1);
+                let rows = samples * candidates;
+                let cond1 = self.stage1_condition(&canonical, rows)?; // [S·K, W, 3075]
                 progress(report(Stage::Bps, 1, 1));
                 let encoded1 = bundle.stage1.encode_condition(cond1);
+                let inpaint1 = match (inpaint1, candidates) {
+                    (Some(i), c) if c > 1 => Some(Inpaint {
+                        known: repeat_each(i.known, c),
+                        mask: repeat_each(i.mask, c),
+                    }),
+                    (i, _) => i,
+                };
+                let mask1 = frame_mask
+                    .as_ref()
+                    .map(|m| m.clone().slice([0..1, 0..model_frames]).repeat_dim(0, rows));
+                let seeds1: Vec<u32> = (0..samples)
+                    .flat_map(|s| {
+                        (0..candidates).map(move |c| {
+                            derive_seed(
+                                self.options.seed,
+                                s,
+                                k,
+                                NoisePurpose::Stage1 as u64 + 16 * c as u64,
+                            )
+                        })
+                    })
+                    .collect();
                 let hands = self.sample(
                     Stage::Stage1,
                     encoded1,
-                    frame_mask.clone(),
+                    mask1,
                     inpaint1.as_ref(),
-                    [samples, model_frames, HAND_DIM],
-                    self.seeds(k, NoisePurpose::Stage1),
+                    [rows, model_frames, HAND_DIM],
+                    seeds1,
                     &mut |step, steps| progress(report(Stage::Stage1, step, steps)),
                 )?;
-                to_vec(hands)? // [S, W, 6]
+                let hands = to_vec(hands)?; // [S·K, W, 6]
+                if candidates == 1 {
+                    hands
+                } else {
+                    self.pick_candidates(&hands, candidates, &canonical)?
+                }
             }
         };
 
@@ -528,10 +565,55 @@ impl Context<'_> {
         Ok(result)
     }
 
-    /// The raw stage-1 condition of one window, zero-padded and repeated
-    /// per sample: BPS centroid (3) and features (3072) per frame.
-    fn stage1_condition(&self, canonical: &[(Quat, Vec3)]) -> Result<Tensor<3>, PipelineError> {
+    /// Of each sample's `candidates` stage-1 rows (`[S·K, W, 6]`), the one
+    /// with the lowest hold cost under the request's contact mode; `[S, W, 6]`.
+    fn pick_candidates(
+        &self,
+        hands: &[f32],
+        candidates: usize,
+        canonical: &[(Quat, Vec3)],
+    ) -> Result<Vec<f32>, PipelineError> {
         let (samples, model_frames) = (self.options.samples, self.plan.window_len);
+        let frames = canonical.len();
+        let row_len = model_frames * HAND_DIM;
+        let mut out = Vec::with_capacity(samples * row_len);
+        for s in 0..samples {
+            let mut best = (f32::INFINITY, 0);
+            for c in 0..candidates {
+                let row = &hands[(s * candidates + c) * row_len..][..row_len];
+                let (mut left, mut right) =
+                    (Vec::with_capacity(frames), Vec::with_capacity(frames));
+                for t in 0..frames {
+                    let palms: &[f32; HAND_DIM] = row[t * HAND_DIM..(t + 1) * HAND_DIM]
+                        .try_into()
+                        .map_err(|_| PipelineError::Bundle {
+                            reason: "stage-1 output has the wrong width".to_string(),
+                        })?;
+                    let (l, r) = self.bundle.stats.denormalize_hands(palms);
+                    left.push(l);
+                    right.push(r);
+                }
+                let cost = self
+                    .solver
+                    .solve(&self.options.contact_mode, canonical, &left, &right)?
+                    .hold_cost();
+                if cost < best.0 {
+                    best = (cost, c);
+                }
+            }
+            out.extend_from_slice(&hands[(s * candidates + best.1) * row_len..][..row_len]);
+        }
+        Ok(out)
+    }
+
+    /// The raw stage-1 condition of one window, zero-padded and repeated
+    /// `rows` times: BPS centroid (3) and features (3072) per frame.
+    fn stage1_condition(
+        &self,
+        canonical: &[(Quat, Vec3)],
+        rows: usize,
+    ) -> Result<Tensor<3>, PipelineError> {
+        let model_frames = self.plan.window_len;
         let bps = self.encoder.encode(canonical)?;
         let d_cond = self.bundle.stage1_config.d_cond_raw();
         let mut cond = vec![0f32; model_frames * d_cond]; // [W, 3 + 3072], zero padding
@@ -542,7 +624,7 @@ impl Context<'_> {
         }
         Ok(repeat_rows(
             &cond,
-            samples,
+            rows,
             [model_frames, d_cond],
             self.device,
         ))
@@ -716,6 +798,14 @@ fn to_vec(tensor: Tensor<3>) -> Result<Vec<f32>, PipelineError> {
         .map_err(|err| PipelineError::Bundle {
             reason: format!("model output is not f32: {err:?}"),
         })
+}
+
+/// `[B, T, D]` → `[B·c, T, D]`, each row repeated `c` times in place.
+fn repeat_each(rows: Tensor<3>, c: usize) -> Tensor<3> {
+    let [b, t, d] = rows.dims();
+    rows.reshape([b, 1, t, d])
+        .repeat_dim(1, c)
+        .reshape([b * c, t, d])
 }
 
 /// One value per finished window.

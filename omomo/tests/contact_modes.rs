@@ -420,3 +420,41 @@ fn a_palm_within_reach_of_a_moving_object_holds_it_on_the_surface() {
     let plain = c.solver.solve(&off, &c.poses, &far, &short).expect("solve");
     assert!(plain.contacts.iter().all(|h| !h.right));
 }
+
+#[test]
+fn hold_cost_prefers_palms_on_the_moving_object() {
+    let c = clip();
+    let solve = |left: &[Vec3], right: &[Vec3]| {
+        c.solver
+            .solve(&ContactMode::default(), &c.poses, left, right)
+            .expect("solve")
+    };
+    let holding = solve(&c.left, &c.right);
+    assert!(holding.object_moving.iter().any(|m| *m));
+    assert!(
+        !holding.object_moving.iter().all(|m| *m),
+        "the box also rests"
+    );
+    // The same palms half a metre away while the box moves cost more; the
+    // cost only looks at frames in which it moves.
+    let away: Vec<Vec3> = c
+        .right
+        .iter()
+        .map(|p| *p + Vec3::new(0.0, 0.5, 0.0))
+        .collect();
+    let far = solve(&c.left, &away);
+    assert!(
+        far.hold_cost() > holding.hold_cost() + 0.3,
+        "{} vs {}",
+        far.hold_cost(),
+        holding.hold_cost()
+    );
+    let mut moved_at_rest = c.right.clone();
+    for (t, p) in moved_at_rest.iter_mut().enumerate() {
+        if !holding.object_moving[t] {
+            *p += Vec3::new(0.0, 0.5, 0.0);
+        }
+    }
+    let rest = solve(&c.left, &moved_at_rest);
+    assert!((rest.hold_cost() - holding.hold_cost()).abs() < 1e-3);
+}

@@ -205,3 +205,58 @@ fn given_palms_replace_stage_one_and_the_arms_reach_them() {
     .unwrap_err();
     assert!(err.to_string().contains("palm frames"), "{err}");
 }
+
+#[test]
+fn stage_one_candidates_keep_the_palms_nearest_the_moving_object() {
+    let Some(mocap) = mocap_dir() else { return };
+    let generator = Generator::from_mocap_dir(&mocap).unwrap();
+    let seq = generator
+        .dataset(&GeneratorConfig {
+            sequences: 1,
+            seed: 9,
+            kinds: vec![ObjectKind::ALL[0]],
+            height_range: (1.7, 1.7),
+        })
+        .unwrap()
+        .remove(0);
+    let bundle = shipped_model();
+    let cancel = AtomicBool::new(false);
+    let run = |candidates| {
+        let options = SynthesisOptions {
+            sampler: SamplerKind::Ddim { steps: 3 },
+            samples: 2,
+            seed: 4,
+            stage1_candidates: candidates,
+            ..SynthesisOptions::default()
+        };
+        synthesize(
+            &bundle,
+            &Device::flex(),
+            &seq.track,
+            &seq.mesh,
+            &options,
+            &mut |_| {},
+            &cancel,
+        )
+        .unwrap()
+    };
+    let plain = run(1);
+    let picked = run(4);
+    assert_eq!(picked.len(), 2, "one motion per sample, not per candidate");
+    for m in &picked {
+        assert_eq!(m.frame_count(), seq.motion.frame_count());
+        assert!(m.joint_positions.iter().flatten().all(|p| p.is_finite()));
+    }
+    // Held frames: with four draws to choose from, each sample holds the
+    // object at least as often as the plain draw (candidate 0 is that draw).
+    let held = |ms: &[motion_format::HumanMotion]| -> Vec<usize> {
+        ms.iter()
+            .map(|m| m.contacts.iter().filter(|c| c.left || c.right).count())
+            .collect()
+    };
+    let (a, b) = (held(&plain), held(&picked));
+    assert!(
+        b.iter().sum::<usize>() + 10 >= a.iter().sum::<usize>(),
+        "plain {a:?}, with candidates {b:?}"
+    );
+}

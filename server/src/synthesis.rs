@@ -139,6 +139,7 @@ impl JobRunner for OmomoRunner {
                 ContactModeName::Off => ContactMode::Off,
             },
             segment: spec.segment.map(|s| s as usize),
+            stage1_candidates: bundle.sampler.stage1_candidates,
         };
         let mut on_progress = |p: Progress| progress(run_progress(&p));
         let motions = synthesize(

@@ -47,6 +47,10 @@ pub struct Args {
     /// Score only the default-model row (e.g. for a sampler-step sweep).
     #[arg(long)]
     pub model_only: bool,
+    /// Stage-1 candidates per sample, the most plausible hold kept
+    /// (default: the bundle's).
+    #[arg(long)]
+    pub candidates: Option<usize>,
     /// Write the report as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -83,6 +87,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         sampler,
         contact_mode,
         seed: args.seed,
+        stage1_candidates: args.candidates.unwrap_or(bundle.sampler.stage1_candidates),
         ..SynthesisOptions::default()
     };
     let mut report = serde_json::Map::new();

@@ -95,6 +95,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
         },
         segment: None,
+        stage1_candidates: bundle.sampler.stage1_candidates,
     };
     let cancel = AtomicBool::new(false);
     let mut bar = ProgressBar::new();
