@@ -6,9 +6,10 @@
 //! fifth of what the AVX-512 units give (PyTorch's MKL: ~120 GFLOP/s per
 //! core), and the denoiser forward is almost all matrix products. The
 //! weights never change during sampling, so they are packed once, at bundle
-//! load, into 32-column panels (`k × 32`, zero-padded), and a 12 × 32
-//! register-blocked AVX-512 micro-kernel streams them: per `k`, two 16-lane
-//! loads of `B`, twelve broadcasts of `A`, 24 FMAs. Tiles of 48 rows × 128
+//! load, into 32-column panels (`k × 32`, zero-padded); `A` is copied per
+//! call into 12-row panels (`k × 12`), and a 12 × 32 register-blocked
+//! AVX-512 micro-kernel streams both: per `k`, two 16-lane loads of `B`,
+//! twelve broadcasts of `A` from one sequential stream, 24 FMAs. Tiles of 48 rows × 128
 //! columns are spread over the rayon pool.
 //!
 //! CPUs without AVX-512 (checked at run time; the binary is built for
@@ -168,6 +169,19 @@ pub fn matmul(
     {
         let panels = n.div_ceil(NR);
         let (row_tiles, col_tiles) = (m.div_ceil(MC), panels.div_ceil(NC));
+        // A in 12-row panels, `k × 12` each (zero rows past m): the kernel
+        // then broadcasts from one sequential stream instead of 12 rows.
+        let row_panels = m.div_ceil(MR);
+        let mut a_packed = vec![0f32; row_panels * k * MR];
+        for (rp, dst) in a_packed.chunks_mut(k * MR).enumerate() {
+            for r in 0..(m - rp * MR).min(MR) {
+                let row = &a[(rp * MR + r) * lda..(rp * MR + r) * lda + k];
+                for (kk, v) in row.iter().enumerate() {
+                    dst[kk * MR + r] = *v;
+                }
+            }
+        }
+        let a_packed = &a_packed;
         let out = SharedOut(c.as_mut_ptr());
         let tile = |t: usize| {
             let (rt, ct) = (t / col_tiles, t % col_tiles);
@@ -180,16 +194,16 @@ pub fn matmul(
                 let mut r = rows.start;
                 while r < rows.end {
                     let mr = (rows.end - r).min(MR);
+                    let a_panel = &a_packed[(r / MR) * k * MR..(r / MR + 1) * k * MR];
                     // SAFETY: AVX-512 was detected when `b` was packed
-                    // (`b.simd`); the asserts above bound every access of
-                    // rows r..r+mr, columns p·32..p·32+cols; tiles write
-                    // disjoint blocks of C.
+                    // (`b.simd`); `a_panel` holds k × 12 values, `panel`
+                    // k × 32; the asserts above bound C's rows r..r+mr and
+                    // columns p·32..p·32+cols; tiles write disjoint blocks.
                     unsafe {
                         avx512_kernel::block(
                             mr,
                             k,
-                            a.as_ptr().add(r * lda),
-                            lda,
+                            a_panel.as_ptr(),
                             panel.as_ptr(),
                             bias,
                             out.at(r * ldc + p * NR),
@@ -277,58 +291,27 @@ mod avx512_kernel {
 
     use super::{MR, NR};
 
-    /// Rows `0..mr` (≤ 12) of a 32-column panel.
+    /// Rows `0..mr` (≤ 12) of a 32-column panel from a packed 12-row panel
+    /// of A (`a[kk * 12 + r]`).
     ///
     /// # Safety
-    /// AVX-512F must be available; `a` must hold `mr` rows of `k` values at
-    /// stride `lda`, `panel` `k × 32` values, `c` `mr` rows of `cols` values
-    /// at stride `ldc`.
+    /// AVX-512F must be available; `a` must hold `k × 12` values, `panel`
+    /// `k × 32` values, `c` `mr` rows of `cols` values at stride `ldc`.
     #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn block(
         mr: usize,
         k: usize,
         a: *const f32,
-        lda: usize,
         panel: *const f32,
         bias: Option<&[f32]>,
         c: *mut f32,
         ldc: usize,
         cols: usize,
     ) {
-        // SAFETY: forwarded from the caller.
-        unsafe {
-            match mr {
-                12 => rows::<12>(k, a, lda, panel, bias, c, ldc, cols),
-                11 => rows::<11>(k, a, lda, panel, bias, c, ldc, cols),
-                10 => rows::<10>(k, a, lda, panel, bias, c, ldc, cols),
-                9 => rows::<9>(k, a, lda, panel, bias, c, ldc, cols),
-                8 => rows::<8>(k, a, lda, panel, bias, c, ldc, cols),
-                7 => rows::<7>(k, a, lda, panel, bias, c, ldc, cols),
-                6 => rows::<6>(k, a, lda, panel, bias, c, ldc, cols),
-                5 => rows::<5>(k, a, lda, panel, bias, c, ldc, cols),
-                4 => rows::<4>(k, a, lda, panel, bias, c, ldc, cols),
-                3 => rows::<3>(k, a, lda, panel, bias, c, ldc, cols),
-                2 => rows::<2>(k, a, lda, panel, bias, c, ldc, cols),
-                1 => rows::<1>(k, a, lda, panel, bias, c, ldc, cols),
-                _ => unreachable!("at most {MR} rows per block"),
-            }
-        }
-    }
-
-    /// The micro-kernel: `R × 32` accumulators in registers over all of `k`.
-    #[allow(clippy::too_many_arguments)]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn rows<const R: usize>(
-        k: usize,
-        a: *const f32,
-        lda: usize,
-        panel: *const f32,
-        bias: Option<&[f32]>,
-        c: *mut f32,
-        ldc: usize,
-        cols: usize,
-    ) {
-        // SAFETY: the caller guarantees the extents (see `block`).
+        // SAFETY: the caller guarantees the extents. Wrapping pointer
+        // arithmetic keeps debug-build checks out of the inner loop, so the
+        // 24 accumulators stay in registers.
         unsafe {
             let init = match bias {
                 Some(b) => [
@@ -337,42 +320,35 @@ mod avx512_kernel {
                 ],
                 None => [_mm512_setzero_ps(); 2],
             };
-            let mut acc = [init; R];
-            // Row pointers and wrapping offsets: no overflow or pointer
-            // checks inside the loop even in debug builds, so the 2·R
-            // accumulators stay in registers.
-            let mut row_ptr = [a; R];
-            for (r, p) in row_ptr.iter_mut().enumerate() {
-                *p = a.wrapping_add(r * lda);
-            }
-            let mut b_ptr = panel;
-            for kk in 0..k {
+            let mut acc = [init; MR];
+            let (mut a_ptr, mut b_ptr) = (a, panel);
+            for _ in 0..k {
                 let b0 = _mm512_loadu_ps(b_ptr);
                 let b1 = _mm512_loadu_ps(b_ptr.wrapping_add(16));
-                b_ptr = b_ptr.wrapping_add(NR);
-                for (row, p) in acc.iter_mut().zip(&row_ptr) {
-                    let av = _mm512_set1_ps(*p.wrapping_add(kk));
+                for (r, row) in acc.iter_mut().enumerate() {
+                    let av = _mm512_set1_ps(*a_ptr.wrapping_add(r));
                     row[0] = _mm512_fmadd_ps(av, b0, row[0]);
                     row[1] = _mm512_fmadd_ps(av, b1, row[1]);
                 }
+                a_ptr = a_ptr.wrapping_add(MR);
+                b_ptr = b_ptr.wrapping_add(NR);
             }
-            if cols == NR {
-                for (r, row) in acc.iter().enumerate() {
-                    _mm512_storeu_ps(c.add(r * ldc), row[0]);
-                    _mm512_storeu_ps(c.add(r * ldc + 16), row[1]);
+            let lanes = |n: usize| -> __mmask16 {
+                if n >= 16 {
+                    0xFFFF
+                } else {
+                    ((1u32 << n) - 1) as __mmask16
                 }
-            } else {
-                let lanes = |n: usize| -> __mmask16 {
-                    if n >= 16 {
-                        0xFFFF
-                    } else {
-                        ((1u32 << n) - 1) as __mmask16
-                    }
-                };
-                let (m0, m1) = (lanes(cols), lanes(cols.saturating_sub(16)));
-                for (r, row) in acc.iter().enumerate() {
-                    _mm512_mask_storeu_ps(c.add(r * ldc), m0, row[0]);
-                    _mm512_mask_storeu_ps(c.add(r * ldc + 16), m1, row[1]);
+            };
+            let (m0, m1) = (lanes(cols), lanes(cols.saturating_sub(16)));
+            for (r, row) in acc.iter().enumerate().take(mr) {
+                let dst = c.wrapping_add(r * ldc);
+                if cols == NR {
+                    _mm512_storeu_ps(dst, row[0]);
+                    _mm512_storeu_ps(dst.wrapping_add(16), row[1]);
+                } else {
+                    _mm512_mask_storeu_ps(dst, m0, row[0]);
+                    _mm512_mask_storeu_ps(dst.wrapping_add(16), m1, row[1]);
                 }
             }
         }
