@@ -8,7 +8,8 @@
 //! PyTorch; one 120-frame window through both stages with DDIM-50; DDPM-1000
 //! estimated from the per-call cost; a 60 s capture end to end through
 //! `synthesize` with the shipped small model and at full reference size;
-//! and a per-operation breakdown of one burn decoder layer. Reference-size
+//! and a per-operation breakdown of one burn decoder layer (`--
+//! --forward-only`: the forward rows alone). Reference-size
 //! weights are random: the cost does not depend on them.
 
 use std::hint::black_box;
@@ -331,6 +332,11 @@ fn main() {
                 ratio(&torch, median)
             );
         }
+    }
+    if std::env::args().any(|a| a == "--forward-only") {
+        // For interleaving with tools/torch_reference/bench.py on a noisy
+        // machine: the forward rows only.
+        return;
     }
     let (median, min) = window_ddim50_ms(&stage1, &stage2, Some(&packed), &device);
     let (burn_median, burn_min) = window_ddim50_ms(&stage1, &stage2, None, &device);
