@@ -470,19 +470,12 @@ impl Context<'_> {
         let cond_noise = RowNoise::new(&self.seeds(k, NoisePurpose::Stage2Condition))
             .draw_all(model_frames, BODY_DIM);
         for s in 0..samples {
-            let (mut left, mut right) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
-            for t in 0..frames {
-                let at = (s * model_frames + t) * HAND_DIM;
-                let row: &[f32; HAND_DIM] =
-                    hands[at..at + HAND_DIM]
-                        .try_into()
-                        .map_err(|_| PipelineError::Bundle {
-                            reason: "stage-1 output has the wrong width".to_string(),
-                        })?;
-                let (l, r) = bundle.stats.denormalize_hands(row);
-                left.push(l);
-                right.push(r);
-            }
+            let row_len = model_frames * HAND_DIM;
+            let (left, right) = palm_tracks(
+                &hands[s * row_len..(s + 1) * row_len],
+                frames,
+                &bundle.stats,
+            )?;
             let solved =
                 self.solver
                     .solve(&self.options.contact_mode, &canonical, &left, &right)?;
@@ -581,18 +574,7 @@ impl Context<'_> {
             let mut best = (f32::INFINITY, 0);
             for c in 0..candidates {
                 let row = &hands[(s * candidates + c) * row_len..][..row_len];
-                let (mut left, mut right) =
-                    (Vec::with_capacity(frames), Vec::with_capacity(frames));
-                for t in 0..frames {
-                    let palms: &[f32; HAND_DIM] = row[t * HAND_DIM..(t + 1) * HAND_DIM]
-                        .try_into()
-                        .map_err(|_| PipelineError::Bundle {
-                            reason: "stage-1 output has the wrong width".to_string(),
-                        })?;
-                    let (l, r) = self.bundle.stats.denormalize_hands(palms);
-                    left.push(l);
-                    right.push(r);
-                }
+                let (left, right) = palm_tracks(row, frames, &self.bundle.stats)?;
                 let cost = self
                     .solver
                     .solve(&self.options.contact_mode, canonical, &left, &right)?
@@ -798,6 +780,25 @@ fn to_vec(tensor: Tensor<3>) -> Result<Vec<f32>, PipelineError> {
         .map_err(|err| PipelineError::Bundle {
             reason: format!("model output is not f32: {err:?}"),
         })
+}
+
+/// The first `frames` frames of one stage-1 row (`[W, 6]`, normalised) as
+/// left and right palm positions in the canonical frame.
+fn palm_tracks(
+    row: &[f32],
+    frames: usize,
+    stats: &crate::normalize::JointStats,
+) -> Result<(Vec<Vec3>, Vec<Vec3>), PipelineError> {
+    row.chunks_exact(HAND_DIM)
+        .take(frames)
+        .map(|palms| {
+            let palms: &[f32; HAND_DIM] = palms.try_into().map_err(|_| PipelineError::Bundle {
+                reason: "stage-1 output has the wrong width".to_string(),
+            })?;
+            Ok(stats.denormalize_hands(palms))
+        })
+        .collect::<Result<Vec<(Vec3, Vec3)>, PipelineError>>()
+        .map(|pairs| pairs.into_iter().unzip())
 }
 
 /// `[B, T, D]` → `[B·c, T, D]`, each row repeated `c` times in place.
