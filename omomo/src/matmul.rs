@@ -26,6 +26,8 @@ const MR: usize = 12;
 const MC: usize = 4 * MR;
 /// Panels per parallel tile (128 columns).
 const NC: usize = 4;
+/// Inner-dimension block: a 32-column panel block of B is KC × 128 bytes.
+const KC: usize = 256;
 /// Below this many multiply-adds a product runs on the calling thread.
 const PARALLEL_MACS: usize = 1 << 21;
 
@@ -36,7 +38,7 @@ pub struct PackedMatrix {
     k: usize,
     n: usize,
     /// AVX-512: `ceil(n / 32)` panels of `k × 32`; otherwise row-major `k × n`.
-    data: Vec<f32>,
+    data: AlignedValues,
     /// `n` values, zero-padded to a whole panel.
     bias: Option<Vec<f32>>,
     simd: bool,
@@ -66,22 +68,33 @@ impl PackedMatrix {
         let at = |row: usize, col: usize| b[row * row_stride + col * col_stride];
         let data = if simd {
             let panels = n.div_ceil(NR);
-            let mut data = vec![0f32; panels * k * NR];
-            for p in 0..panels {
+            let mut data = AlignedValues::zeros(panels * k * NR);
+            for (p, panel) in data.as_mut_slice().chunks_mut(k * NR).enumerate() {
                 let cols = (n - p * NR).min(NR);
-                let panel = &mut data[p * k * NR..(p + 1) * k * NR];
-                for row in 0..k {
+                let col0 = p * NR;
+                if col_stride == 1 {
+                    // Rows of B are contiguous: copy 32-value runs.
+                    for (row, dst) in panel.chunks_mut(NR).enumerate() {
+                        let src = &b[row * row_stride + col0..row * row_stride + col0 + cols];
+                        dst[..cols].copy_from_slice(src);
+                    }
+                } else {
+                    // Columns are contiguous (a transposed operand, such as
+                    // the keys of attention): read each column in order.
                     for c in 0..cols {
-                        panel[row * NR + c] = at(row, p * NR + c);
+                        for row in 0..k {
+                            panel[row * NR + c] = at(row, col0 + c);
+                        }
                     }
                 }
             }
             data
         } else {
-            (0..k)
-                .flat_map(|row| (0..n).map(move |col| (row, col)))
-                .map(|(row, col)| at(row, col))
-                .collect()
+            let mut data = AlignedValues::zeros(k * n);
+            for (i, v) in data.as_mut_slice().iter_mut().enumerate() {
+                *v = at(i / n, i % n);
+            }
+            data
         };
         Self {
             k,
@@ -118,6 +131,40 @@ impl PackedMatrix {
     /// Columns of `B` and of the product.
     pub fn n(&self) -> usize {
         self.n
+    }
+}
+
+/// 16 f32 on a 64-byte boundary: one cache line, one AVX-512 vector.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Line([f32; 16]);
+
+/// f32 values that start on a cache line (and stay there when cloned).
+/// Unaligned 64-byte loads that straddle two lines cost the kernel about
+/// a fifth of its speed; `Vec<f32>` gives only 16-byte alignment.
+#[derive(Debug, Clone)]
+struct AlignedValues {
+    lines: Vec<Line>,
+    len: usize,
+}
+
+impl AlignedValues {
+    fn zeros(len: usize) -> Self {
+        Self {
+            lines: vec![Line([0.0; 16]); len.div_ceil(16)],
+            len,
+        }
+    }
+
+    fn as_slice(&self) -> &[f32] {
+        // SAFETY: `Line` is `repr(C)` around `[f32; 16]`, so the lines are
+        // `16 × lines.len() ≥ len` contiguous, initialised f32.
+        unsafe { std::slice::from_raw_parts(self.lines.as_ptr().cast::<f32>(), self.len) }
+    }
+
+    fn as_mut_slice(&mut self) -> &mut [f32] {
+        // SAFETY: as in `as_slice`, and `&mut self` makes the borrow unique.
+        unsafe { std::slice::from_raw_parts_mut(self.lines.as_mut_ptr().cast::<f32>(), self.len) }
     }
 }
 
@@ -169,49 +216,79 @@ pub fn matmul(
     {
         let panels = n.div_ceil(NR);
         let (row_tiles, col_tiles) = (m.div_ceil(MC), panels.div_ceil(NC));
-        // A in 12-row panels, `k × 12` each (zero rows past m): the kernel
-        // then broadcasts from one sequential stream instead of 12 rows.
+        // A in 12-row panels, `k × 12` each: the kernel then broadcasts from
+        // one sequential stream instead of 12 rows. The buffer is reused
+        // across calls on this thread; rows past `m` in the last panel are
+        // never read (the kernel runs exactly `mr` rows).
         let row_panels = m.div_ceil(MR);
-        let mut a_packed = vec![0f32; row_panels * k * MR];
-        for (rp, dst) in a_packed.chunks_mut(k * MR).enumerate() {
+        let mut scratch = A_PANELS.with(|cell| cell.take());
+        if scratch.len() < row_panels * k * MR {
+            scratch.resize(row_panels * k * MR, 0.0);
+        }
+        let pack = |(rp, dst): (usize, &mut [f32])| {
             for r in 0..(m - rp * MR).min(MR) {
                 let row = &a[(rp * MR + r) * lda..(rp * MR + r) * lda + k];
                 for (kk, v) in row.iter().enumerate() {
                     dst[kk * MR + r] = *v;
                 }
             }
+        };
+        let panels_of_a = &mut scratch[..row_panels * k * MR];
+        if parallel {
+            panels_of_a
+                .par_chunks_mut(k * MR)
+                .enumerate()
+                .for_each(pack);
+        } else {
+            panels_of_a.chunks_mut(k * MR).enumerate().for_each(pack);
         }
+        let a_packed = &scratch[..row_panels * k * MR];
         let a_packed = &a_packed;
         let out = SharedOut(c.as_mut_ptr());
         let tile = |t: usize| {
             let (rt, ct) = (t / col_tiles, t % col_tiles);
             let rows = rt * MC..((rt + 1) * MC).min(m);
             let panel_range = ct * NC..((ct + 1) * NC).min(panels);
-            for p in panel_range {
-                let cols = (n - p * NR).min(NR);
-                let panel = &b.data[p * k * NR..(p + 1) * k * NR];
-                let bias = b.bias.as_ref().map(|v| &v[p * NR..(p + 1) * NR]);
-                let mut r = rows.start;
-                while r < rows.end {
-                    let mr = (rows.end - r).min(MR);
-                    let a_panel = &a_packed[(r / MR) * k * MR..(r / MR + 1) * k * MR];
-                    // SAFETY: AVX-512 was detected when `b` was packed
-                    // (`b.simd`); `a_panel` holds k × 12 values, `panel`
-                    // k × 32; the asserts above bound C's rows r..r+mr and
-                    // columns p·32..p·32+cols; tiles write disjoint blocks.
-                    unsafe {
-                        avx512_kernel::block(
-                            mr,
-                            k,
-                            a_panel.as_ptr(),
-                            panel.as_ptr(),
-                            bias,
-                            out.at(r * ldc + p * NR),
-                            ldc,
-                            cols,
-                        );
+            // K in blocks of KC: one block of a B panel (KC × 32, 32 KB)
+            // stays in L1 while the tile's row panels stream past it; later
+            // blocks add to what the earlier ones wrote.
+            for k0 in (0..k).step_by(KC) {
+                let kc = (k - k0).min(KC);
+                for p in panel_range.clone() {
+                    let cols = (n - p * NR).min(NR);
+                    let panel =
+                        &b.data.as_slice()[p * k * NR + k0 * NR..p * k * NR + (k0 + kc) * NR];
+                    let start = if k0 == 0 {
+                        avx512_kernel::Start::Bias(
+                            b.bias.as_ref().map(|v| &v[p * NR..(p + 1) * NR]),
+                        )
+                    } else {
+                        avx512_kernel::Start::Accumulate
+                    };
+                    let mut r = rows.start;
+                    while r < rows.end {
+                        let mr = (rows.end - r).min(MR);
+                        let base = (r / MR) * k * MR;
+                        let a_panel = &a_packed[base + k0 * MR..base + (k0 + kc) * MR];
+                        // SAFETY: AVX-512 was detected when `b` was packed
+                        // (`b.simd`); `a_panel` holds kc × 12 values, `panel`
+                        // kc × 32; the asserts above bound C's rows r..r+mr
+                        // and columns p·32..p·32+cols; tiles write disjoint
+                        // blocks, and a tile runs its k blocks in order.
+                        unsafe {
+                            avx512_kernel::block(
+                                mr,
+                                kc,
+                                a_panel.as_ptr(),
+                                panel.as_ptr(),
+                                start,
+                                out.at(r * ldc + p * NR),
+                                ldc,
+                                cols,
+                            );
+                        }
+                        r += mr;
                     }
-                    r += mr;
                 }
             }
         };
@@ -220,7 +297,14 @@ pub fn matmul(
         } else {
             (0..row_tiles * col_tiles).for_each(tile);
         }
+        A_PANELS.with(|cell| cell.set(scratch));
     }
+}
+
+thread_local! {
+    /// Packed-A buffer of the last product on this thread (taken while a
+    /// product runs, so a nested call would just allocate its own).
+    static A_PANELS: std::cell::Cell<Vec<f32>> = const { std::cell::Cell::new(Vec::new()) };
 }
 
 /// A raw pointer into C that tiles share; each tile writes its own block.
@@ -261,7 +345,7 @@ fn fallback(
             a.as_ptr(),
             1,
             lda as isize,
-            b.data.as_ptr(),
+            b.data.as_slice().as_ptr(),
             1,
             n as isize,
             0.0f32,
@@ -291,36 +375,87 @@ mod avx512_kernel {
 
     use super::{MR, NR};
 
+    /// How a block's accumulators start.
+    #[derive(Clone, Copy)]
+    pub(super) enum Start<'a> {
+        /// From the bias row (32 values) or zero: the first k block.
+        Bias(Option<&'a [f32]>),
+        /// From what C holds: a later k block.
+        Accumulate,
+    }
+
     /// Rows `0..mr` (≤ 12) of a 32-column panel from a packed 12-row panel
-    /// of A (`a[kk * 12 + r]`).
+    /// of A (`a[kk * 12 + r]`), over `k` steps. Dispatches to a kernel with
+    /// exactly `mr` accumulator rows, so a ragged last panel (121 = 10 × 12
+    /// + 1 rows at B = 1) does not pay for twelve.
     ///
     /// # Safety
     /// AVX-512F must be available; `a` must hold `k × 12` values, `panel`
     /// `k × 32` values, `c` `mr` rows of `cols` values at stride `ldc`.
     #[allow(clippy::too_many_arguments)]
-    #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn block(
         mr: usize,
         k: usize,
         a: *const f32,
         panel: *const f32,
-        bias: Option<&[f32]>,
+        start: Start<'_>,
+        c: *mut f32,
+        ldc: usize,
+        cols: usize,
+    ) {
+        macro_rules! rows {
+            ($($r:literal)*) => {
+                match mr {
+                    // SAFETY: forwarded from the caller.
+                    $($r => unsafe { rows::<$r>(k, a, panel, start, c, ldc, cols) },)*
+                    _ => unreachable!("at most {MR} rows per block"),
+                }
+            };
+        }
+        rows!(1 2 3 4 5 6 7 8 9 10 11 12)
+    }
+
+    /// [`block`] with `R` accumulator rows.
+    #[target_feature(enable = "avx512f")]
+    unsafe fn rows<const R: usize>(
+        k: usize,
+        a: *const f32,
+        panel: *const f32,
+        start: Start<'_>,
         c: *mut f32,
         ldc: usize,
         cols: usize,
     ) {
         // SAFETY: the caller guarantees the extents. Wrapping pointer
         // arithmetic keeps debug-build checks out of the inner loop, so the
-        // 24 accumulators stay in registers.
+        // accumulators stay in registers.
         unsafe {
-            let init = match bias {
-                Some(b) => [
-                    _mm512_loadu_ps(b.as_ptr()),
-                    _mm512_loadu_ps(b.as_ptr().add(16)),
-                ],
-                None => [_mm512_setzero_ps(); 2],
+            let lanes = |n: usize| -> __mmask16 {
+                if n >= 16 {
+                    0xFFFF
+                } else {
+                    ((1u32 << n) - 1) as __mmask16
+                }
             };
-            let mut acc = [init; MR];
+            let (m0, m1) = (lanes(cols), lanes(cols.saturating_sub(16)));
+            let mut acc = [[_mm512_setzero_ps(); 2]; R];
+            match start {
+                Start::Bias(Some(b)) => {
+                    let init = [
+                        _mm512_loadu_ps(b.as_ptr()),
+                        _mm512_loadu_ps(b.as_ptr().add(16)),
+                    ];
+                    acc = [init; R];
+                }
+                Start::Bias(None) => {}
+                Start::Accumulate => {
+                    for (r, row) in acc.iter_mut().enumerate() {
+                        let src = c.wrapping_add(r * ldc);
+                        row[0] = _mm512_maskz_loadu_ps(m0, src);
+                        row[1] = _mm512_maskz_loadu_ps(m1, src.wrapping_add(16));
+                    }
+                }
+            }
             let (mut a_ptr, mut b_ptr) = (a, panel);
             for _ in 0..k {
                 let b0 = _mm512_loadu_ps(b_ptr);
@@ -333,15 +468,7 @@ mod avx512_kernel {
                 a_ptr = a_ptr.wrapping_add(MR);
                 b_ptr = b_ptr.wrapping_add(NR);
             }
-            let lanes = |n: usize| -> __mmask16 {
-                if n >= 16 {
-                    0xFFFF
-                } else {
-                    ((1u32 << n) - 1) as __mmask16
-                }
-            };
-            let (m0, m1) = (lanes(cols), lanes(cols.saturating_sub(16)));
-            for (r, row) in acc.iter().enumerate().take(mr) {
+            for (r, row) in acc.iter().enumerate() {
                 let dst = c.wrapping_add(r * ldc);
                 if cols == NR {
                     _mm512_storeu_ps(dst, row[0]);

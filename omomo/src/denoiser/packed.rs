@@ -103,8 +103,8 @@ impl Norm {
                 for (v, r) in x.iter_mut().zip(r) {
                     *v += r;
                 }
-                let mean = x.iter().sum::<f32>() / d as f32;
-                let var = x.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / d as f32;
+                let mean = lane_sum(x, |v| v) / d as f32;
+                let var = lane_sum(x, |v| (v - mean) * (v - mean)) / d as f32;
                 let inv = 1.0 / (var + self.eps).sqrt();
                 let m = mask.map_or(1.0, |m| m[row]);
                 for ((v, g), b) in x.iter_mut().zip(&self.gamma).zip(&self.beta) {
@@ -112,6 +112,46 @@ impl Norm {
                 }
             });
     }
+}
+
+/// `Σ f(x_i)` with 16 independent partial sums: a plain `iter().sum()`
+/// is one dependent chain of adds (f32 addition does not reassociate), which
+/// the compiler cannot vectorise; the partial sums can be.
+fn lane_sum(x: &[f32], f: impl Fn(f32) -> f32) -> f32 {
+    let mut lanes = [0f32; 16];
+    let chunks = x.chunks_exact(16);
+    let tail: f32 = chunks.remainder().iter().map(|v| f(*v)).sum();
+    for chunk in chunks {
+        for (l, v) in lanes.iter_mut().zip(chunk) {
+            *l += f(*v);
+        }
+    }
+    lanes.iter().sum::<f32>() + tail
+}
+
+/// `e^x` for `x ≤ 0` (softmax after subtracting the row maximum), to a
+/// few ulp: `e^x = 2^n · e^r` with `n = round(x / ln 2)`, `|r| ≤ ln 2 / 2`,
+/// `e^r` by its degree-6 Taylor polynomial (relative error < 3e-7),
+/// `2^n` built in the exponent bits. Inputs below −87 give 0 (`e^−87` is
+/// below f32's normal range; libm would return a denormal, which the softmax
+/// cannot tell from 0). Branch-free, so the softmax loop vectorises, unlike
+/// a call to libm's `expf` per score.
+fn exp_nonpositive(x: f32) -> f32 {
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    let x = x.max(-87.0);
+    // Round to nearest by adding and removing 1.5 · 2^23 (no libm call,
+    // which `round` would be on baseline x86-64).
+    const ROUNDER: f32 = 12_582_912.0;
+    let n = (x * std::f32::consts::LOG2_E + ROUNDER) - ROUNDER;
+    let r = x - n * LN2_HI - n * LN2_LO;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    // n ∈ [−126, 0]: 2^n is a normal f32 with biased exponent n + 127.
+    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    p * scale
 }
 
 #[derive(Debug, Clone)]
@@ -313,13 +353,12 @@ impl PackedDenoiser {
                     matmul(q, tokens, w_qkv, &k_t, &mut scores, tokens, false);
                     for row in scores.chunks_mut(tokens) {
                         let max = row.iter().fold(f32::NEG_INFINITY, |m, &s| m.max(s)) * scale;
-                        let mut sum = 0.0;
                         for s in row.iter_mut() {
-                            *s = (*s * scale - max).exp();
-                            sum += *s;
+                            *s = exp_nonpositive(*s * scale - max);
                         }
+                        let inv = 1.0 / lane_sum(row, |v| v);
                         for s in row.iter_mut() {
-                            *s /= sum;
+                            *s *= inv;
                         }
                     }
                     let mut out = vec![0f32; tokens * d_v];
@@ -379,6 +418,27 @@ mod tests {
 
     fn random(shape: [usize; 3], device: &Device) -> Tensor<3> {
         Tensor::random(shape, burn::tensor::Distribution::Normal(0.0, 1.0), device)
+    }
+
+    #[test]
+    fn exp_nonpositive_agrees_with_libm() {
+        let mut worst = 0f32;
+        for i in 0..=100_000 {
+            let x = -87.0 * i as f32 / 100_000.0;
+            let (got, want) = (exp_nonpositive(x), x.exp());
+            worst = worst.max((got - want).abs() / want);
+        }
+        assert!(worst < 1e-6, "relative error {worst}");
+        assert_eq!(exp_nonpositive(0.0), 1.0);
+        assert_eq!(exp_nonpositive(-1000.0), 0.0f32.max(exp_nonpositive(-87.0)));
+        assert!(exp_nonpositive(-1000.0) < 1e-37);
+    }
+
+    #[test]
+    fn lane_sum_is_the_sum() {
+        let x: Vec<f32> = (0..37).map(|i| i as f32 * 0.5).collect();
+        assert_eq!(lane_sum(&x, |v| v), x.iter().sum::<f32>());
+        assert_eq!(lane_sum(&[], |v| v), 0.0);
     }
 
     #[test]
