@@ -26,6 +26,8 @@ const MR: usize = 12;
 const MC: usize = 4 * MR;
 /// Panels per parallel tile (128 columns).
 const NC: usize = 4;
+/// A of at least this many values is packed on the rayon pool.
+const PARALLEL_PACK: usize = 1 << 18;
 /// Inner-dimension block: a 32-column panel block of B is KC × 128 bytes.
 const KC: usize = 256;
 /// Below this many multiply-adds a product runs on the calling thread.
@@ -215,7 +217,15 @@ pub fn matmul(
     #[cfg(target_arch = "x86_64")]
     {
         let panels = n.div_ceil(NR);
-        let (row_tiles, col_tiles) = (m.div_ceil(MC), panels.div_ceil(NC));
+        // Narrower tiles when there are few: with 2 threads, 12 tiles of
+        // unequal height (121 rows = 48 + 48 + 25) leave one thread idle
+        // for up to a tenth of the product; one-panel tiles balance.
+        let nc = if m.div_ceil(MC) * panels.div_ceil(NC) < 32 {
+            1
+        } else {
+            NC
+        };
+        let (row_tiles, col_tiles) = (m.div_ceil(MC), panels.div_ceil(nc));
         // A in 12-row panels, `k × 12` each: the kernel then broadcasts from
         // one sequential stream instead of 12 rows. The buffer is reused
         // across calls on this thread; rows past `m` in the last panel are
@@ -234,7 +244,8 @@ pub fn matmul(
             }
         };
         let panels_of_a = &mut scratch[..row_panels * k * MR];
-        if parallel {
+        // Packing is a copy: worth a fork-join only when A is large.
+        if parallel && m * k >= PARALLEL_PACK {
             panels_of_a
                 .par_chunks_mut(k * MR)
                 .enumerate()
@@ -248,7 +259,7 @@ pub fn matmul(
         let tile = |t: usize| {
             let (rt, ct) = (t / col_tiles, t % col_tiles);
             let rows = rt * MC..((rt + 1) * MC).min(m);
-            let panel_range = ct * NC..((ct + 1) * NC).min(panels);
+            let panel_range = ct * nc..((ct + 1) * nc).min(panels);
             // K in blocks of KC: one block of a B panel (KC × 32, 32 KB)
             // stays in L1 while the tile's row panels stream past it; later
             // blocks add to what the earlier ones wrote.
@@ -521,6 +532,8 @@ mod tests {
             (25, 300, 6),
             (121, 512, 1024),
             (50, 33, 31),
+            // Enough tiles for the 128-column ones; k spans three K blocks.
+            (200, 600, 1100),
         ] {
             let (a, b, bias) = (values(m * k, 1), values(k * n, 2), values(n, 3));
             let want = reference(&a, m, k, &b, n, &bias);
