@@ -9,8 +9,13 @@
 //! load, into 32-column panels (`k × 32`, zero-padded); `A` is copied per
 //! call into 12-row panels (`k × 12`), and a 12 × 32 register-blocked
 //! AVX-512 micro-kernel streams both: per `k`, two 16-lane loads of `B`,
-//! twelve broadcasts of `A` from one sequential stream, 24 FMAs. Tiles of 48 rows × 128
-//! columns are spread over the rayon pool.
+//! twelve broadcasts of `A` from one sequential stream, 24 FMAs. A ragged
+//! last panel runs a kernel with exactly its row count. `K` is cut into
+//! blocks of 256, so a block of a `B` panel (32 KB) stays in L1 while the
+//! tile's row panels stream past it. Tiles of 48 rows × 128 columns (or
+//! × 32 when a product has few tiles, so two threads finish together) are
+//! spread over the rayon pool. `B` lives on 64-byte boundaries: 64-byte
+//! loads that straddle two cache lines cost about a fifth of the speed.
 //!
 //! CPUs without AVX-512 (checked at run time; the binary is built for
 //! baseline x86-64) and other architectures get the `gemm` crate on a plain
