@@ -259,7 +259,6 @@ pub fn matmul(
             panels_of_a.chunks_mut(k * MR).enumerate().for_each(pack);
         }
         let a_packed = &scratch[..row_panels * k * MR];
-        let a_packed = &a_packed;
         let out = SharedOut(c.as_mut_ptr());
         let tile = |t: usize| {
             let (rt, ct) = (t / col_tiles, t % col_tiles);

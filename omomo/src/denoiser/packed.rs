@@ -132,10 +132,11 @@ fn lane_sum(x: &[f32], f: impl Fn(f32) -> f32) -> f32 {
 /// `e^x` for `x ≤ 0` (softmax after subtracting the row maximum), to a
 /// few ulp: `e^x = 2^n · e^r` with `n = round(x / ln 2)`, `|r| ≤ ln 2 / 2`,
 /// `e^r` by its degree-6 Taylor polynomial (relative error < 3e-7),
-/// `2^n` built in the exponent bits. Inputs below −87 give 0 (`e^−87` is
-/// below f32's normal range; libm would return a denormal, which the softmax
-/// cannot tell from 0). Branch-free, so the softmax loop vectorises, unlike
-/// a call to libm's `expf` per score.
+/// `2^n` built in the exponent bits. Inputs below −87 are clamped to −87
+/// (`e^−87` ≈ 1.6e-38, the edge of f32's normal range, so `2^n` stays a
+/// normal number; next to the row maximum's `e^0 = 1` the softmax cannot
+/// tell it from 0). Branch-free, so the softmax loop vectorises, unlike a
+/// call to libm's `expf` per score.
 fn exp_nonpositive(x: f32) -> f32 {
     const LN2_HI: f32 = 0.693_145_75;
     const LN2_LO: f32 = 1.428_606_8e-6;
@@ -430,8 +431,9 @@ mod tests {
         }
         assert!(worst < 1e-6, "relative error {worst}");
         assert_eq!(exp_nonpositive(0.0), 1.0);
-        assert_eq!(exp_nonpositive(-1000.0), 0.0f32.max(exp_nonpositive(-87.0)));
-        assert!(exp_nonpositive(-1000.0) < 1e-37);
+        // Below −87 the input is clamped: tiny, positive, never NaN.
+        assert_eq!(exp_nonpositive(-1000.0), exp_nonpositive(-87.0));
+        assert!(exp_nonpositive(-1000.0) > 0.0 && exp_nonpositive(-1000.0) < 1e-37);
     }
 
     #[test]
