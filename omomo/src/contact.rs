@@ -16,7 +16,8 @@
 //!   `t0`, `R_t0ᵀ (p(t0) − t_t0)`, carried rigidly: this module computes it in
 //!   that form. Frame `t0` itself is unchanged; contact is never released.
 //!   Labels are "attached" from `t0` on.
-//! - [`ContactMode::Hysteresis`] (the default) labels contact per frame with
+//! - [`ContactMode::Hysteresis`] (the default) holds the object only while it
+//!   moves (unless `static_contacts`), labels contact per frame with
 //!   hysteresis (enter below `enter_distance`, leave above `exit_distance`),
 //!   closes gaps shorter than `min_gap_frames`, drops contacts shorter than
 //!   `min_contact_frames`, and attaches the palm rigidly for each remaining
@@ -25,7 +26,10 @@
 //!   under 3 cm is usually still part of the reach, so anchoring there, as
 //!   the reference does, freezes the palm short of the grip), moved onto the
 //!   nearest mesh vertex (`snap_to_surface`) so that a held palm touches the
-//!   object. A moving object is held by someone: while the object moves
+//!   object (or, with `travel_hold`, for an object carried across the room,
+//!   onto the vertex nearest a neutral two-handed hold behind it, where the
+//!   prediction's own grip point is least reliable). A moving object is held
+//!   by someone: while the object moves
 //!   (faster than `moving_speed` or `moving_turn_rate`, dilated by
 //!   `moving_margin_frames`), a palm within `moving_reach` of it counts as in
 //!   contact even when the prediction stops short of the surface. Around each
@@ -33,7 +37,9 @@
 //!   the onset and decays after the release with a smoothstep, over at least
 //!   `blend_frames` and longer when needed to keep its change below
 //!   `max_blend_step` per frame; the palm thus never jumps, and outside the
-//!   blends it follows the prediction exactly.
+//!   blends it follows the prediction exactly, except that a palm which
+//!   holds nothing is pushed out to `clearance` from the object (eased over
+//!   a few frames), so a hand is near the surface exactly when it holds it.
 //! - [`ContactMode::Off`] leaves the palms alone; labels are the plain
 //!   per-frame test `distance < 3 cm`.
 
@@ -44,6 +50,16 @@ use crate::bps::tree::NearestTree;
 
 /// Palm–vertex distance below which the reference attaches a palm, metres.
 pub const REFERENCE_CONTACT_DISTANCE: f32 = 0.03;
+
+/// Horizontal travel of the object over a contact span from which
+/// [`HysteresisConfig::travel_hold`] applies, metres.
+pub const TRAVEL_HOLD_M: f32 = 0.2;
+
+/// Frames over which [`HysteresisConfig::clearance`] pushes ease in and out.
+const CLEARANCE_EASE: usize = 6;
+/// Step and most steps of the clearance push along its ray, metres.
+const CLEARANCE_STEP: f32 = 0.01;
+const CLEARANCE_MAX_STEPS: usize = 150;
 
 /// Errors of contact processing.
 #[derive(Debug, thiserror::Error)]
@@ -119,7 +135,7 @@ pub struct HysteresisConfig {
     /// While the object moves, a palm closer than this holds it, metres
     /// (0 turns the rule off).
     pub moving_reach: f32,
-    /// The object moves when its centroid-free origin translates faster
+    /// The object moves when its vertex centroid travels faster
     /// than this, metres per second...
     pub moving_speed: f32,
     /// ...or turns faster than this, radians per second.
@@ -131,6 +147,24 @@ pub struct HysteresisConfig {
     pub frame_rate: f32,
     /// Move each held point onto the nearest mesh vertex.
     pub snap_to_surface: bool,
+    /// Whether a palm may also hold a resting object (enter below
+    /// `enter_distance` while nothing moves). Off by default: a pose log
+    /// cannot tell a hand resting on a still object from one hovering
+    /// next to it, and on held-out data these contacts were mostly false
+    /// (see the model card).
+    pub static_contacts: bool,
+    /// Where a palm holds an object that travels at least [`TRAVEL_HOLD_M`]
+    /// over the contact span: `true`, at the vertex nearest a neutral
+    /// two-handed hold of a person walking behind it (the no-learning
+    /// animator's rule); `false`, at the vertex nearest the predicted palm.
+    /// The default is `true`: on the validation split it lowered hand error
+    /// and collisions at equal contact F1 (see the model card).
+    pub travel_hold: bool,
+    /// A palm that does not hold the object keeps at least this far from
+    /// its vertices, metres (0 turns the rule off): it is pushed out from
+    /// the object's centre, so a hand that hovers on the surface without
+    /// holding it does not look (or count) as touching.
+    pub clearance: f32,
 }
 
 impl Default for HysteresisConfig {
@@ -141,13 +175,16 @@ impl Default for HysteresisConfig {
             min_contact_frames: 5,
             min_gap_frames: 4,
             blend_frames: 6,
-            max_blend_step: 0.01,
+            max_blend_step: 0.025,
             moving_reach: 0.6,
-            moving_speed: 0.1,
-            moving_turn_rate: 0.3,
-            moving_margin_frames: 4,
+            moving_speed: 0.05,
+            moving_turn_rate: 0.2,
+            moving_margin_frames: 12,
             frame_rate: 30.0,
             snap_to_surface: true,
+            static_contacts: false,
+            travel_hold: true,
+            clearance: 0.08,
         }
     }
 }
@@ -238,6 +275,8 @@ impl ContactResult {
 #[derive(Debug)]
 pub struct ContactSolver {
     vertices: Vec<Vec3>,
+    /// Vertex centroid, object frame.
+    centre: Vec3,
     tree: NearestTree,
 }
 
@@ -280,6 +319,7 @@ impl ContactSolver {
             });
         }
         Ok(Self {
+            centre: rest_vertices.iter().copied().sum::<Vec3>() / rest_vertices.len() as f32,
             vertices: rest_vertices.to_vec(),
             tree: NearestTree::new(rest_vertices),
         })
@@ -291,12 +331,122 @@ impl ContactSolver {
         self.vertices[nearest.index as usize]
     }
 
+    /// [`HysteresisConfig::travel_hold`]'s hold of one hand (`side` +1
+    /// left, −1 right) over a contact span's poses, object frame, before
+    /// the snap to the surface: a neutral two-handed hold of a person behind
+    /// the object (10 cm behind its centre, 20 cm to that hand's side of the
+    /// travel direction, 1 m high, at the span's first frame). `None` when
+    /// the centre travels less than [`TRAVEL_HOLD_M`] horizontally.
+    fn travel_hold(&self, span: &[Rigid], side: f32) -> Option<Vec3> {
+        let centre = self.centre;
+        let (first, last) = (span.first()?, span.last()?);
+        let (a, b) = (first.world_point(centre), last.world_point(centre));
+        let travel = (b - a).truncate();
+        if travel.length() < TRAVEL_HOLD_M {
+            return None;
+        }
+        let forward = travel.normalize();
+        let left = glam::Vec2::new(-forward.y, forward.x);
+        let neutral = (a.truncate() - 0.1 * forward + 0.2 * side * left).extend(1.0);
+        Some(first.object_point(neutral))
+    }
+
     /// Distance of a world point to the nearest vertex of the posed mesh.
     fn distance(&self, pose: &Rigid, p: Vec3) -> f32 {
         let q = pose.object_point(p);
         let nearest = self.tree.nearest(q, None);
         // Indices come from `vertices`, the slice the tree was built on.
         self.vertices[nearest.index as usize].distance(q)
+    }
+
+    /// One palm's trajectory with every frame outside a contact (`labels`)
+    /// pushed out to `clearance` from the vertices, along the ray from the
+    /// object's centre; the push is eased over [`CLEARANCE_EASE`] frames
+    /// next to contact frames and between frames that need none. It runs
+    /// before the contacts' own eases, which then start from clear air.
+    fn keep_clear(
+        &self,
+        clearance: f32,
+        poses: &[Rigid],
+        palms: &[Vec3],
+        labels: &[bool],
+    ) -> Vec<Vec3> {
+        let centre = self.centre;
+        let n = palms.len();
+        let mut out = palms.to_vec();
+        let free: Vec<bool> = labels.iter().map(|l| !l).collect();
+        // Object-frame push per free frame (zero elsewhere).
+        let push: Vec<Vec3> = (0..n)
+            .map(|t| {
+                if !free[t] {
+                    return Vec3::ZERO;
+                }
+                let q = poses[t].object_point(out[t]);
+                if self.nearest_vertex(q).distance(q) >= clearance {
+                    return Vec3::ZERO;
+                }
+                let dir = (q - centre).try_normalize().unwrap_or(Vec3::Z);
+                let mut moved = q;
+                for _ in 0..CLEARANCE_MAX_STEPS {
+                    moved += dir * CLEARANCE_STEP;
+                    if self.nearest_vertex(moved).distance(moved) >= clearance {
+                        break;
+                    }
+                }
+                moved - q
+            })
+            .collect();
+        // Ease: each frame takes the largest push within reach, scaled down
+        // with the distance to it, and none next to a contact.
+        for t in 0..n {
+            if !free[t] {
+                continue;
+            }
+            let lo = t.saturating_sub(CLEARANCE_EASE);
+            let hi = (t + CLEARANCE_EASE + 1).min(n);
+            let near_contact = (lo..hi).filter(|&k| !free[k]).map(|k| k.abs_diff(t)).min();
+            let mut best = Vec3::ZERO;
+            for (k, p) in push.iter().enumerate().take(hi).skip(lo) {
+                let w = 1.0 - k.abs_diff(t) as f32 / (CLEARANCE_EASE + 1) as f32;
+                let scaled = *p * smoothstep(w);
+                if scaled.length_squared() > best.length_squared() {
+                    best = scaled;
+                }
+            }
+            if let Some(d) = near_contact {
+                best *= smoothstep(d as f32 / (CLEARANCE_EASE + 1) as f32);
+            }
+            if best != Vec3::ZERO {
+                out[t] = poses[t].world_point(poses[t].object_point(out[t]) + best);
+            }
+        }
+        out
+    }
+
+    /// A world point `p` moved towards `anchor` (world) until it is
+    /// `clearance` from every vertex of the object posed at
+    /// `(rotation, translation)`; `None` when it already is, or when even
+    /// `anchor` is not. Used after the body is known, for a free palm whose
+    /// arm cannot reach the point [`Self::solve`] cleared for it.
+    pub fn retract(
+        &self,
+        pose: (Quat, Vec3),
+        p: Vec3,
+        anchor: Vec3,
+        clearance: f32,
+    ) -> Option<Vec3> {
+        let rigid = Rigid {
+            rotation: Mat3::from_quat(pose.0.normalize()),
+            translation: pose.1,
+        };
+        let clear = |q: Vec3| self.distance(&rigid, q) >= clearance;
+        if clear(p) || !clear(anchor) {
+            return None;
+        }
+        let steps = ((anchor - p).length() / CLEARANCE_STEP).ceil().max(1.0) as usize;
+        (1..=steps)
+            .map(|k| p.lerp(anchor, k as f32 / steps as f32))
+            .find(|q| clear(*q))
     }
 
     /// Applies `mode` to predicted palm trajectories. `object_poses` are
@@ -336,10 +486,10 @@ impl ContactSolver {
             .map(|(r, p)| self.distance(r, *p))
             .collect();
         let moving = match mode {
-            ContactMode::Hysteresis(config) => object_moving(config, &poses),
+            ContactMode::Hysteresis(config) => object_moving(config, &poses, self.centre),
             _ => Vec::new(),
         };
-        let solve_hand = |palms: &[Vec3], distances: &[f32]| match mode {
+        let solve_hand = |palms: &[Vec3], distances: &[f32], side: f32| match mode {
             ContactMode::Reference => reference_hand(&poses, palms, distances),
             ContactMode::Hysteresis(config) => {
                 // A palm within reach of a moving object holds it.
@@ -349,13 +499,25 @@ impl ContactSolver {
                     .map(|(d, m)| {
                         if *m && *d < config.moving_reach {
                             0.0
+                        } else if !*m && !config.static_contacts {
+                            // Nothing says a resting object is touched.
+                            f32::INFINITY
                         } else {
                             *d
                         }
                     })
                     .collect();
                 let snap = config.snap_to_surface.then_some(self);
-                hysteresis_hand(config, &poses, palms, &effective, snap)
+                if config.clearance > 0.0 {
+                    let mut labels = vec![false; palms.len()];
+                    for (start, end) in hysteresis_spans(config, &effective) {
+                        labels[start..end].fill(true);
+                    }
+                    let clear = self.keep_clear(config.clearance, &poses, palms, &labels);
+                    hysteresis_hand(config, &poses, &clear, &effective, snap, side)
+                } else {
+                    hysteresis_hand(config, &poses, palms, &effective, snap, side)
+                }
             }
             ContactMode::Off => (
                 palms.to_vec(),
@@ -365,8 +527,8 @@ impl ContactSolver {
                     .collect(),
             ),
         };
-        let (left_out, left_labels) = solve_hand(left, &left_distance);
-        let (right_out, right_labels) = solve_hand(right, &right_distance);
+        let (left_out, left_labels) = solve_hand(left, &left_distance, 1.0);
+        let (right_out, right_labels) = solve_hand(right, &right_distance, -1.0);
         Ok(ContactResult {
             left: left_out,
             right: right_out,
@@ -448,9 +610,12 @@ pub fn hysteresis_spans(config: &HysteresisConfig, distances: &[f32]) -> Vec<(us
     merged
 }
 
-/// Per frame: does the object move (translation or rotation faster than the
-/// thresholds, by central differences), dilated by the margin.
-fn object_moving(config: &HysteresisConfig, poses: &[Rigid]) -> Vec<bool> {
+/// Per frame: does the object move (its vertex centroid, object frame
+/// `centre`, or its rotation faster than the thresholds, by central
+/// differences), dilated by the margin. The centroid, not the origin: a
+/// mesh's origin may sit anywhere, and a tall object tilted about its foot
+/// moves its bulk while its origin stays put.
+fn object_moving(config: &HysteresisConfig, poses: &[Rigid], centre: Vec3) -> Vec<bool> {
     let n = poses.len();
     let raw: Vec<bool> = (0..n)
         .map(|t| {
@@ -459,7 +624,10 @@ fn object_moving(config: &HysteresisConfig, poses: &[Rigid]) -> Vec<bool> {
                 return false;
             }
             let dt = (b - a) as f32 / config.frame_rate;
-            let speed = poses[b].translation.distance(poses[a].translation) / dt;
+            let speed = poses[b]
+                .world_point(centre)
+                .distance(poses[a].world_point(centre))
+                / dt;
             // The angle of R_a⁻¹ R_b from its trace.
             let relative = poses[a].rotation.transpose() * poses[b].rotation;
             let trace = relative.x_axis.x + relative.y_axis.y + relative.z_axis.z;
@@ -485,6 +653,7 @@ fn hysteresis_hand(
     palms: &[Vec3],
     distances: &[f32],
     snap: Option<&ContactSolver>,
+    side: f32,
 ) -> (Vec<Vec3>, Vec<bool>) {
     let frames = palms.len();
     let mut out = palms.to_vec();
@@ -503,6 +672,14 @@ fn hysteresis_hand(
         // usually still part of the reach).
         let sum: Vec3 = (start..end).map(|t| poses[t].object_point(palms[t])).sum();
         let mean = sum / (end - start) as f32;
+        // An object carried somewhere is held where a person walking
+        // behind it would hold it.
+        let mean = match snap {
+            Some(solver) if config.travel_hold => {
+                solver.travel_hold(&poses[start..end], side).unwrap_or(mean)
+            }
+            _ => mean,
+        };
         let held = match snap {
             Some(solver) => solver.nearest_vertex(mean),
             None => mean,

@@ -144,9 +144,16 @@ fn f1(pred: &[bool], gt: &[bool]) -> f32 {
 #[test]
 fn hysteresis_labels_match_ground_truth() {
     let c = clip();
+    // This clip's person grips the resting box half a second before each
+    // lift, so static contacts are on (the default leaves them off: see
+    // `a_hand_hovering_at_a_resting_object_is_pushed_clear`).
+    let mode = ContactMode::Hysteresis(HysteresisConfig {
+        static_contacts: true,
+        ..HysteresisConfig::default()
+    });
     let out = c
         .solver
-        .solve(&ContactMode::default(), &c.poses, &c.left, &c.right)
+        .solve(&mode, &c.poses, &c.left, &c.right)
         .expect("solve");
     let right: Vec<bool> = out.contacts.iter().map(|h| h.right).collect();
     let score = f1(&right, &c.gt);
@@ -220,6 +227,7 @@ fn hysteresis_output_has_no_jumps_at_onset_or_release() {
         .expect("solve");
     let labels: Vec<bool> = out.contacts.iter().map(|h| h.right).collect();
     let correction = |t: usize| out.right[t] - c.right[t];
+    let max_step = HysteresisConfig::default().max_blend_step + 0.02;
     for t in 1..FRAMES {
         let step = out.right[t].distance(out.right[t - 1]);
         if labels[t - 1] && labels[t] {
@@ -230,12 +238,15 @@ fn hysteresis_output_has_no_jumps_at_onset_or_release() {
             assert!(carried.distance(out.right[t]) < 1e-4, "frame {t}");
         } else {
             // Free, easing, onset or release: the correction (output minus
-            // prediction) changes by less than 2 cm a frame, so the output
-            // never steps more than 2 cm beyond the prediction's own step.
+            // prediction) changes by at most the contact ease's
+            // `max_blend_step` plus the clearance ease's share (a push of at
+            // most ~9 cm eased in over 7 frames with a smoothstep: 2 cm) a
+            // frame, so the output never steps further beyond the
+            // prediction's own step (4.5 cm a frame is 1.35 m/s).
             let dc = (correction(t) - correction(t - 1)).length();
-            assert!(dc <= 0.02, "frame {t}: correction jumps {dc} m");
+            assert!(dc <= max_step, "frame {t}: correction jumps {dc} m");
             let pred_step = c.right[t].distance(c.right[t - 1]);
-            assert!(step <= pred_step + 0.02, "frame {t}: step {step}");
+            assert!(step <= pred_step + max_step, "frame {t}: step {step}");
         }
     }
     // It is a real correction, eased out completely after the release.
@@ -250,11 +261,17 @@ fn hysteresis_output_has_no_jumps_at_onset_or_release() {
         correction(release + 30).length() < 1e-4,
         "ease-out did not finish"
     );
-    // While attached, the palm keeps its place on the box, at the grip.
+    // While attached, the palm keeps its place on the box's surface (the
+    // travel hold, since the box is carried across the room) ...
+    let (vertices, _) = box_mesh(Vec3::new(0.4, 0.3, 0.3), 15);
     for (start, end) in spans(&labels) {
         let (q0, p0) = c.poses[start];
         let held = q0.inverse() * (out.right[start] - p0);
-        assert!(held.distance(GRIP) < 0.02, "held at {held}, grip {GRIP}");
+        let gap = vertices
+            .iter()
+            .map(|v| v.distance(held))
+            .fold(f32::INFINITY, f32::min);
+        assert!(gap < 1e-3, "held {gap} m off the box");
         for t in start..end {
             let (q, p) = c.poses[t];
             assert!(
@@ -262,6 +279,21 @@ fn hysteresis_output_has_no_jumps_at_onset_or_release() {
                 "frame {t}"
             );
         }
+    }
+    // ... and, without the travel hold, at the predicted grip.
+    let mode = ContactMode::Hysteresis(HysteresisConfig {
+        travel_hold: false,
+        ..HysteresisConfig::default()
+    });
+    let own = c
+        .solver
+        .solve(&mode, &c.poses, &c.left, &c.right)
+        .expect("solve");
+    let labels: Vec<bool> = own.contacts.iter().map(|h| h.right).collect();
+    for (start, _) in spans(&labels) {
+        let (q0, p0) = c.poses[start];
+        let held = q0.inverse() * (own.right[start] - p0);
+        assert!(held.distance(GRIP) < 0.02, "held at {held}, grip {GRIP}");
     }
 }
 
@@ -403,7 +435,9 @@ fn a_palm_within_reach_of_a_moving_object_holds_it_on_the_surface() {
             "frame {t}: the held palm is {gap} m off the mesh"
         );
     }
-    for t in [10, 150, 170] {
+    // (The release eases over ~20 frames: the carried hold is the neutral
+    // travel hold, some 40 cm from this prediction.)
+    for t in [10, 150, 155] {
         assert!(!out.contacts[t].right, "frame {t}: the box rests");
         assert!(
             out.right[t].distance(short[t]) < 1e-5,
@@ -457,4 +491,67 @@ fn hold_cost_prefers_palms_on_the_moving_object() {
     }
     let rest = solve(&c.left, &moved_at_rest);
     assert!((rest.hold_cost() - holding.hold_cost()).abs() < 1e-3);
+}
+
+#[test]
+fn a_hand_hovering_at_a_resting_object_is_pushed_clear() {
+    let (vertices, _) = box_mesh(Vec3::new(0.4, 0.3, 0.3), 15);
+    let solver = ContactSolver::new(&vertices).expect("solver");
+    // The box rests the whole clip; the right palm comes from half a metre
+    // away to hover 2 cm off its +x face (frames 60..180) and leaves again.
+    let pose = (Quat::from_rotation_z(0.4), Vec3::new(1.0, 0.5, 0.15));
+    let poses = vec![pose; FRAMES];
+    let hover = Vec3::new(0.22, 0.0, 0.05);
+    let away = hover + Vec3::new(0.5, 0.0, 0.2);
+    let keys = [
+        (0, away),
+        (30, away),
+        (60, hover),
+        (180, hover),
+        (210, away),
+    ];
+    let right: Vec<Vec3> = (0..FRAMES)
+        .map(|t| pose.0 * keyed(&keys, t, |a, b, w| a.lerp(b, w)) + pose.1)
+        .collect();
+    let left: Vec<Vec3> = right
+        .iter()
+        .map(|p| *p + Vec3::new(0.0, 2.0, 0.0))
+        .collect();
+    let out = solver
+        .solve(&ContactMode::default(), &poses, &left, &right)
+        .expect("solve");
+    assert!(out.contacts.iter().all(|h| !h.left && !h.right));
+    let gap = |p: Vec3| {
+        let local = pose.0.inverse() * (p - pose.1);
+        vertices
+            .iter()
+            .map(|v| v.distance(local))
+            .fold(f32::INFINITY, f32::min)
+    };
+    let clearance = HysteresisConfig::default().clearance;
+    assert!(clearance > 0.05, "clear of the 5 cm contact test");
+    for t in 60..180 {
+        assert!(
+            gap(out.right[t]) >= clearance - 1e-4,
+            "frame {t}: {} m from the box",
+            gap(out.right[t])
+        );
+    }
+    // Far frames are untouched and the push eases in and out.
+    for t in (0..20).chain(225..FRAMES) {
+        assert_eq!(out.right[t], right[t], "frame {t}");
+    }
+    for t in 1..FRAMES {
+        let step = out.right[t].distance(out.right[t - 1]);
+        assert!(step < 0.04, "frame {t}: the palm jumps {step} m");
+    }
+    // With static contacts on, the same hover is a contact instead.
+    let holding = ContactMode::Hysteresis(HysteresisConfig {
+        static_contacts: true,
+        ..HysteresisConfig::default()
+    });
+    let held = solver
+        .solve(&holding, &poses, &left, &right)
+        .expect("solve");
+    assert!(held.contacts[70..170].iter().all(|h| h.right));
 }

@@ -14,6 +14,7 @@ use super::{
     stitch_rotations, wrap,
 };
 use crate::canon::CanonFrame;
+use crate::contact::{ContactMode, ContactSolver};
 use crate::data::kin::{Pose, two_bone_ik};
 use crate::normalize::{JOINT_POSITION_DIM, JointStats};
 use crate::sampler::SamplerKind;
@@ -91,12 +92,40 @@ pub(super) fn motion(
     let right = wrap(&smooth::smooth_points(
         &right.iter().map(|p| p[0]).collect::<Vec<_>>(),
     ));
-    let rotations: Vec<[Quat; ROTATED_JOINT_COUNT]> = rotations
+    let targets: Vec<[Vec3; 2]> = left.iter().zip(&right).map(|(l, r)| [l[0], r[0]]).collect();
+    let reached: Vec<[Quat; ROTATED_JOINT_COUNT]> = rotations
         .iter()
         .zip(&roots)
-        .zip(left.iter().zip(&right))
-        .map(|((global, root), (l, r))| reach_palms(&skeleton, *root, *global, [l[0], r[0]]))
+        .zip(&targets)
+        .map(|((global, root), palms)| reach_palms(&skeleton, *root, *global, *palms))
         .collect();
+    // A body too far from what it holds steps closer (see `reach_shifts`).
+    let shifts = reach_shifts(&skeleton, &roots, &reached, &targets, &contacts);
+    let (roots, rotations) = if shifts.iter().all(|s| *s == Vec3::ZERO) {
+        (roots, reached)
+    } else {
+        let roots: Vec<Vec3> = roots.iter().zip(&shifts).map(|(r, s)| *r + *s).collect();
+        let rotations = rotations
+            .iter()
+            .zip(&roots)
+            .zip(&targets)
+            .map(|((global, root), palms)| reach_palms(&skeleton, *root, *global, *palms))
+            .collect();
+        (roots, rotations)
+    };
+    // A free hand the arm could not lift clear of the object draws back.
+    let rotations = match ctx.options.contact_mode {
+        ContactMode::Hysteresis(config) if config.clearance > 0.0 => retract_free_palms(
+            ctx.solver,
+            &skeleton,
+            &roots,
+            rotations,
+            poses,
+            &contacts,
+            config.clearance,
+        ),
+        _ => rotations,
+    };
     // Standing feet stay where they stand (see `feet`).
     let rotations = super::feet::plant_feet(&skeleton, &roots, rotations);
     let object = ObjectAnimation {
@@ -146,6 +175,135 @@ fn reach_palms(
         two_bone_ik(skeleton, &mut pose, *arm, wrist_target, pole);
     }
     pose.global
+}
+
+/// Frames over which a reach shift is averaged (Gaussian σ), so the body
+/// steps towards the object instead of jumping.
+const REACH_SIGMA: f32 = 6.0;
+/// A held palm missing its target by less than this needs no shift, metres.
+const REACH_TOLERANCE: f32 = 0.01;
+
+/// Per frame, the horizontal pelvis shift that lets the arms reach the
+/// palms that hold the object: where a held palm's IK falls short of its
+/// target (the predicted body stands too far away), the mean shortfall of
+/// the held palms, smoothed over time so the body moves in and out
+/// gradually. Zero everywhere when every held palm is reached.
+fn reach_shifts(
+    skeleton: &Skeleton,
+    roots: &[Vec3],
+    rotations: &[[Quat; ROTATED_JOINT_COUNT]],
+    targets: &[[Vec3; 2]],
+    contacts: &[HandContact],
+) -> Vec<Vec3> {
+    let n = roots
+        .len()
+        .min(rotations.len())
+        .min(targets.len())
+        .min(contacts.len());
+    let raw: Vec<Vec3> = (0..n)
+        .map(|t| {
+            let held = [contacts[t].left, contacts[t].right];
+            if !held.iter().any(|h| *h) {
+                return Vec3::ZERO;
+            }
+            let positions = skeleton.positions_from_global(roots[t], &rotations[t]);
+            let (mut sum, mut count) = (Vec3::ZERO, 0);
+            for h in 0..2 {
+                if held[h] && targets[t][h].is_finite() {
+                    let miss = targets[t][h] - positions[PALMS[h]];
+                    if miss.length() > REACH_TOLERANCE {
+                        sum += miss;
+                    }
+                    count += 1;
+                }
+            }
+            if count == 0 {
+                Vec3::ZERO
+            } else {
+                (sum / count as f32).with_z(0.0)
+            }
+        })
+        .collect();
+    if raw.iter().all(|r| *r == Vec3::ZERO) {
+        return vec![Vec3::ZERO; roots.len()];
+    }
+    let radius = (3.0 * REACH_SIGMA) as usize;
+    let mut out: Vec<Vec3> = (0..n)
+        .map(|t| {
+            let (lo, hi) = (t.saturating_sub(radius), (t + radius + 1).min(n));
+            let (mut sum, mut weight) = (Vec3::ZERO, 0.0);
+            for (k, r) in raw.iter().enumerate().take(hi).skip(lo) {
+                let w = (-0.5 * (k.abs_diff(t) as f32 / REACH_SIGMA).powi(2)).exp();
+                sum += w * *r;
+                weight += w;
+            }
+            sum / weight
+        })
+        .collect();
+    out.resize(roots.len(), Vec3::ZERO);
+    out
+}
+
+/// `rotations` with each palm that holds nothing but still ends within
+/// `clearance` of the object (its arm could not reach the cleared target
+/// [`ContactSolver::solve`] gave it) drawn back towards its shoulder until it
+/// is clear; the offsets are smoothed over time before the arm is bent.
+fn retract_free_palms(
+    solver: &ContactSolver,
+    skeleton: &Skeleton,
+    roots: &[Vec3],
+    rotations: Vec<[Quat; ROTATED_JOINT_COUNT]>,
+    poses: &[(Quat, Vec3)],
+    contacts: &[HandContact],
+    clearance: f32,
+) -> Vec<[Quat; ROTATED_JOINT_COUNT]> {
+    let n = rotations
+        .len()
+        .min(roots.len())
+        .min(poses.len())
+        .min(contacts.len());
+    let positions: Vec<_> = (0..n)
+        .map(|t| skeleton.positions_from_global(roots[t], &rotations[t]))
+        .collect();
+    let offsets: [Vec<Vec3>; 2] = std::array::from_fn(|h| {
+        let raw: Vec<Vec3> = (0..n)
+            .map(|t| {
+                let held = if h == 0 {
+                    contacts[t].left
+                } else {
+                    contacts[t].right
+                };
+                if held {
+                    return Vec3::ZERO;
+                }
+                let palm = positions[t][PALMS[h]];
+                solver
+                    .retract(poses[t], palm, positions[t][ARMS[h][0]], clearance)
+                    .map_or(Vec3::ZERO, |q| q - palm)
+            })
+            .collect();
+        if raw.iter().all(|o| *o == Vec3::ZERO) {
+            raw
+        } else {
+            smooth::smooth_points(&raw)
+        }
+    });
+    let mut out = rotations;
+    for t in 0..n {
+        let offset = [offsets[0][t], offsets[1][t]];
+        if offset.iter().all(|o| o.length() < 1e-4) {
+            continue;
+        }
+        let targets: [Vec3; 2] = std::array::from_fn(|h| {
+            if offset[h].length() < 1e-4 {
+                Vec3::NAN
+            } else {
+                positions[t][PALMS[h]] + offset[h]
+            }
+        });
+        out[t] = reach_palms(skeleton, roots[t], out[t], targets);
+    }
+    out
 }
 
 /// The request echoed into the motion's metadata.
@@ -208,5 +366,62 @@ fn measured_skeleton(
         measured
     } else {
         default
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A person standing at the origin whose right palm holds a point 1.2 m
+    /// ahead (out of arm's reach) during frames 20..40 of 60.
+    #[test]
+    fn a_body_too_far_from_a_held_palm_steps_closer() {
+        let skeleton = Skeleton::default_body();
+        let rest = skeleton.rest_positions();
+        let root = Vec3::new(0.0, 0.0, rest[0].z);
+        let n = 60;
+        let roots = vec![root; n];
+        let global = [Quat::IDENTITY; ROTATED_JOINT_COUNT];
+        let target = Vec3::new(1.2, -0.2, rest[PALMS[1]].z);
+        let targets: Vec<[Vec3; 2]> = (0..n).map(|_| [Vec3::NAN, target]).collect();
+        let contacts: Vec<HandContact> = (0..n)
+            .map(|t| HandContact {
+                left: false,
+                right: (20..40).contains(&t),
+            })
+            .collect();
+        let reached: Vec<_> = (0..n)
+            .map(|t| reach_palms(&skeleton, roots[t], global, targets[t]))
+            .collect();
+        let palm = |root: Vec3, g: &[Quat; ROTATED_JOINT_COUNT]| {
+            skeleton.positions_from_global(root, g)[PALMS[1]]
+        };
+        let before = palm(roots[30], &reached[30]).distance(target);
+        assert!(before > 0.3, "the target starts out of reach ({before} m)");
+        let shifts = reach_shifts(&skeleton, &roots, &reached, &targets, &contacts);
+        assert_eq!(shifts.len(), n);
+        // Horizontal, towards the target, gradual, and gone far from the hold.
+        assert!(shifts.iter().all(|s| s.z == 0.0));
+        assert!(shifts[30].x > 0.3, "{:?}", shifts[30]);
+        assert!(shifts[0].length() < 1e-3 && shifts[59].length() < 1e-3);
+        for t in 1..n {
+            assert!(shifts[t].distance(shifts[t - 1]) < 0.1, "frame {t}");
+        }
+        // With the shift the arm reaches (or nearly).
+        let shifted = root + shifts[30];
+        let after = palm(
+            shifted,
+            &reach_palms(&skeleton, shifted, global, targets[30]),
+        );
+        assert!(
+            after.distance(target) < 0.5 * before,
+            "{before} → {}",
+            after.distance(target)
+        );
+        // Nothing held: no shift.
+        let free = vec![HandContact::default(); n];
+        let none = reach_shifts(&skeleton, &roots, &reached, &targets, &free);
+        assert!(none.iter().all(|s| *s == Vec3::ZERO));
     }
 }

@@ -17,6 +17,16 @@ use omomo::eval::{Baseline, GroundTruth, Method, PipelineMethod, eval_windows, e
 use omomo::pipeline::SynthesisOptions;
 use omomo::sampler::SamplerKind;
 
+/// Row names of `--rows`, in table order.
+const ROWS: [&str; 6] = [
+    "model",
+    "no-contact",
+    "reference-contact",
+    "gt-hands",
+    "baseline",
+    "truth",
+];
+
 /// Flags of `omomo eval`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -44,9 +54,14 @@ pub struct Args {
     /// Seed of the model's noise.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Score only the default-model row (e.g. for a sampler-step sweep).
+    /// Score only the default-model row (e.g. for a sampler-step sweep);
+    /// the same as `--rows model`.
     #[arg(long)]
     pub model_only: bool,
+    /// Rows to score, comma separated, in table order: model, no-contact,
+    /// reference-contact, gt-hands, baseline, truth (default: all).
+    #[arg(long, value_delimiter = ',')]
+    pub rows: Option<Vec<String>>,
     /// Stage-1 candidates per sample, the most plausible hold kept
     /// (default: the bundle's).
     #[arg(long)]
@@ -69,6 +84,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .collect::<anyhow::Result<Vec<_>>>()?;
     if args.samples == 0 {
         anyhow::bail!("--samples must be at least 1");
+    }
+    let rows: Vec<String> = match (&args.rows, args.model_only) {
+        (Some(rows), false) => rows.iter().map(|r| r.trim().to_string()).collect(),
+        (None, true) => vec!["model".to_string()],
+        (None, false) => ROWS.iter().map(|r| r.to_string()).collect(),
+        (Some(_), true) => anyhow::bail!("--rows and --model-only exclude each other"),
+    };
+    if let Some(bad) = rows.iter().find(|r| !ROWS.contains(&r.as_str())) {
+        anyhow::bail!("unknown row `{bad}`: use {}", ROWS.join(", "));
     }
     let model_dir = args
         .model
@@ -142,18 +166,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             db: generator.database(),
         };
         let mut truth = GroundTruth;
-        let methods: Vec<&mut dyn Method> = if args.model_only {
-            vec![&mut model]
-        } else {
-            vec![
-                &mut model,
-                &mut no_contact,
-                &mut reference,
-                &mut gt_hands,
-                &mut baseline,
-                &mut truth,
-            ]
-        };
+        let all: [&mut dyn Method; 6] = [
+            &mut model,
+            &mut no_contact,
+            &mut reference,
+            &mut gt_hands,
+            &mut baseline,
+            &mut truth,
+        ];
+        let methods: Vec<&mut dyn Method> = all
+            .into_iter()
+            .zip(ROWS)
+            .filter(|(_, name)| rows.iter().any(|r| r == name))
+            .map(|(m, _)| m)
+            .collect();
         let mut rows = Vec::new();
         for method in methods {
             let t = Instant::now();
