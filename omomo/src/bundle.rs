@@ -30,6 +30,7 @@ use crate::bps::BpsBasis;
 use crate::canon::CanonHeading;
 use crate::denoiser::{Denoiser, DenoiserConfig, PackedDenoiser};
 use crate::normalize::{JointStats, JointStatsFile};
+use crate::pipeline::Stage1Pick;
 use crate::sampler::SamplerKind;
 use crate::schedule::Schedule;
 
@@ -130,6 +131,8 @@ pub struct SamplerDefaults {
     /// Stage-1 candidates per sample
     /// ([`crate::pipeline::SynthesisOptions::stage1_candidates`]).
     pub stage1_candidates: usize,
+    /// How they are combined ([`Stage1Pick`]).
+    pub stage1_pick: Stage1Pick,
 }
 
 impl Default for SamplerDefaults {
@@ -140,6 +143,7 @@ impl Default for SamplerDefaults {
             kind: SamplerKind::Ddim { steps: 50 },
             ddim_eta: 0.0,
             stage1_candidates: 1,
+            stage1_pick: Stage1Pick::HoldCost,
         }
     }
 }
@@ -217,6 +221,10 @@ pub struct BundleConfigFile {
     /// Stage-1 candidates per sample (1 when missing).
     #[serde(default = "one")]
     pub stage1_candidates: usize,
+    /// `"hold_cost"` (also for files without the key) or `"mean"`
+    /// ([`Stage1Pick`]).
+    #[serde(default)]
+    pub stage1_pick: Stage1Pick,
     /// `"object_axes"` (the default, also for files without the key) or
     /// `"travel"` ([`CanonHeading`]).
     #[serde(default)]
@@ -334,6 +342,7 @@ impl ModelBundle {
                 kind,
                 ddim_eta: config.ddim_eta,
                 stage1_candidates: config.stage1_candidates.max(1),
+                stage1_pick: config.stage1_pick,
             },
             window_frames: config.window_frames,
             overlap_frames: config.overlap_frames,
@@ -370,6 +379,7 @@ impl ModelBundle {
             bps_basis: if reference { "reference" } else { "file" }.to_string(),
             object_placement_xy: self.object_placement.to_array(),
             stage1_candidates: self.sampler.stage1_candidates,
+            stage1_pick: self.sampler.stage1_pick,
             canonical_heading: self.canonical_heading,
         };
         write_json(&dir.join(CONFIG_FILE), &config)?;

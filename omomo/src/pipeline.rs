@@ -32,6 +32,7 @@ use burn::prelude::*;
 use capture_format::{ObjectMesh, ObjectTrack, SYNTHESIS_FPS};
 use glam::{Quat, Vec3};
 use motion_format::{HandContact, HumanMotion, JOINT_COUNT, ROTATED_JOINT_COUNT};
+use serde::{Deserialize, Serialize};
 
 use crate::bps::{BpsEncoder, BpsError};
 use crate::bundle::ModelBundle;
@@ -64,11 +65,47 @@ pub struct SynthesisOptions {
     pub contact_mode: ContactMode,
     /// Which [`ObjectTrack`] segment; `None` = the longest.
     pub segment: Option<usize>,
-    /// Stage-1 palm trajectories drawn per sample and window; the one whose
-    /// palms are nearest the object while it moves
-    /// ([`crate::contact::ContactResult::hold_cost`]) is kept. 1 = plain
-    /// sampling.
+    /// Stage-1 palm trajectories drawn per sample and window, combined by
+    /// `stage1_pick`. 1 = plain sampling.
     pub stage1_candidates: usize,
+    /// How several stage-1 candidates become one palm trajectory.
+    pub stage1_pick: Stage1Pick,
+}
+
+/// How [`SynthesisOptions::stage1_candidates`] palm trajectories become the
+/// one that stage 2 is conditioned on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage1Pick {
+    /// The candidate whose palms are nearest the object while it moves
+    /// ([`crate::contact::ContactResult::hold_cost`]).
+    #[default]
+    HoldCost,
+    /// Their frame-by-frame mean: a Monte-Carlo estimate of the posterior
+    /// mean of the palms, which has a lower expected error than any single
+    /// draw and is smoother, so the body stage glides less (see the model
+    /// card). The sample-to-sample variety of the motion then comes from
+    /// stage 2.
+    Mean,
+}
+
+impl Stage1Pick {
+    /// `"hold_cost"` or `"mean"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::HoldCost => "hold_cost",
+            Self::Mean => "mean",
+        }
+    }
+
+    /// Parses [`Self::name`] (also accepts `hold-cost`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "hold_cost" | "hold-cost" => Some(Self::HoldCost),
+            "mean" => Some(Self::Mean),
+            _ => None,
+        }
+    }
 }
 
 impl Default for SynthesisOptions {
@@ -80,6 +117,7 @@ impl Default for SynthesisOptions {
             contact_mode: ContactMode::default(),
             segment: None,
             stage1_candidates: 1,
+            stage1_pick: Stage1Pick::HoldCost,
         }
     }
 }
@@ -448,10 +486,14 @@ impl Context<'_> {
                     &mut |step, steps| progress(report(Stage::Stage1, step, steps)),
                 )?;
                 let hands = to_vec(hands)?; // [S·K, W, 6]
-                if candidates == 1 {
-                    hands
-                } else {
-                    self.pick_candidates(&hands, candidates, &canonical)?
+                match (candidates, self.options.stage1_pick) {
+                    (1, _) => hands,
+                    // Min–max normalisation is affine per channel, so the
+                    // mean of normalised rows is the normalised mean.
+                    (_, Stage1Pick::Mean) => mean_candidates(&hands, candidates, samples),
+                    (_, Stage1Pick::HoldCost) => {
+                        self.pick_candidates(&hands, candidates, &canonical)?
+                    }
                 }
             }
         };
@@ -821,4 +863,40 @@ fn wrap(points: &[Vec3]) -> Vec<[Vec3; 1]> {
 
 fn unwrap(frames: &[[Vec3; 1]]) -> Vec<Vec3> {
     frames.iter().map(|f| f[0]).collect()
+}
+
+/// The mean of each sample's `candidates` consecutive rows: `[S·K, W, C]`
+/// → `[S, W, C]`.
+fn mean_candidates(rows: &[f32], candidates: usize, samples: usize) -> Vec<f32> {
+    let row_len = rows.len() / (samples * candidates).max(1);
+    let mut out = vec![0f32; samples * row_len];
+    for (s, mean) in out.chunks_exact_mut(row_len.max(1)).enumerate() {
+        for c in 0..candidates {
+            let row = &rows[(s * candidates + c) * row_len..][..row_len];
+            for (m, v) in mean.iter_mut().zip(row) {
+                *m += v;
+            }
+        }
+        mean.iter_mut().for_each(|m| *m /= candidates as f32);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::mean_candidates;
+
+    #[test]
+    fn candidates_average_per_sample_and_channel() {
+        // 2 samples × 2 candidates, rows of 3 values.
+        let rows = [
+            1.0, 2.0, 3.0, 3.0, 4.0, 5.0, // sample 0
+            -1.0, 0.0, 1.0, 1.0, 0.0, -1.0, // sample 1
+        ];
+        assert_eq!(
+            mean_candidates(&rows, 2, 2),
+            vec![2.0, 3.0, 4.0, 0.0, 0.0, 0.0]
+        );
+        assert_eq!(mean_candidates(&rows[..6], 1, 2), rows[..6].to_vec());
+    }
 }

@@ -15,7 +15,7 @@ use burn::prelude::Device;
 use omomo::bundle::ModelBundle;
 use omomo::data::generate::GeneratorConfig;
 use omomo::data::{Generator, ObjectKind};
-use omomo::pipeline::{Progress, Stage, SynthesisOptions, synthesize};
+use omomo::pipeline::{Progress, Stage, Stage1Pick, SynthesisOptions, synthesize};
 use omomo::sampler::SamplerKind;
 use omomo::windows::WindowPlan;
 
@@ -259,4 +259,63 @@ fn stage_one_candidates_keep_the_palms_nearest_the_moving_object() {
         b.iter().sum::<usize>() + 10 >= a.iter().sum::<usize>(),
         "plain {a:?}, with candidates {b:?}"
     );
+}
+
+#[test]
+fn averaged_candidates_give_one_motion_per_sample_with_calmer_hands() {
+    let Some(mocap) = mocap_dir() else { return };
+    let seq = Generator::from_mocap_dir(&mocap)
+        .unwrap()
+        .dataset(&GeneratorConfig {
+            sequences: 1,
+            seed: 9,
+            kinds: vec![ObjectKind::ALL[0]],
+            height_range: (1.7, 1.7),
+        })
+        .unwrap()
+        .remove(0);
+    let bundle = shipped_model();
+    let cancel = AtomicBool::new(false);
+    let run = |candidates, stage1_pick| {
+        let options = SynthesisOptions {
+            sampler: SamplerKind::Ddim { steps: 3 },
+            samples: 2,
+            seed: 4,
+            stage1_candidates: candidates,
+            stage1_pick,
+            ..SynthesisOptions::default()
+        };
+        synthesize(
+            &bundle,
+            &Device::flex(),
+            &seq.track,
+            &seq.mesh,
+            &options,
+            &mut |_| {},
+            &cancel,
+        )
+        .unwrap()
+    };
+    let plain = run(1, Stage1Pick::Mean);
+    let mean = run(4, Stage1Pick::Mean);
+    assert_eq!(mean.len(), 2, "one motion per sample, not per candidate");
+    for m in &mean {
+        assert_eq!(m.frame_count(), seq.motion.frame_count());
+        assert!(m.joint_positions.iter().flatten().all(|p| p.is_finite()));
+    }
+    assert_eq!(mean, run(4, Stage1Pick::Mean), "same seed, same motion");
+    // The mean of four palm draws moves the hands less from frame to frame
+    // than one draw: its sample noise has partly cancelled.
+    let palm_path = |ms: &[motion_format::HumanMotion]| -> f32 {
+        ms.iter()
+            .map(|m| {
+                m.joint_positions
+                    .windows(2)
+                    .map(|w| w[1][22].distance(w[0][22]) + w[1][23].distance(w[0][23]))
+                    .sum::<f32>()
+            })
+            .sum()
+    };
+    let (a, b) = (palm_path(&plain), palm_path(&mean));
+    assert!(b < a, "palm path: one draw {a} m, mean of four {b} m");
 }

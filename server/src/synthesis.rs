@@ -140,6 +140,7 @@ impl JobRunner for OmomoRunner {
             },
             segment: spec.segment.map(|s| s as usize),
             stage1_candidates: bundle.sampler.stage1_candidates,
+            stage1_pick: bundle.sampler.stage1_pick,
         };
         let mut on_progress = |p: Progress| progress(run_progress(&p));
         let motions = synthesize(

@@ -321,6 +321,8 @@ fn options_json(ctx: &Context<'_>) -> serde_json::Value {
         "seed": o.seed,
         "contact_mode": format!("{:?}", o.contact_mode),
         "segment": o.segment,
+        "stage1_candidates": o.stage1_candidates,
+        "stage1_pick": o.stage1_pick.name(),
         "window_frames": ctx.plan.window_len,
         "overlap_frames": ctx.plan.overlap,
         "windows": ctx.plan.windows.len(),

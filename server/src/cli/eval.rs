@@ -14,7 +14,7 @@ use omomo::contact::ContactMode;
 use omomo::data::store::load_dataset;
 use omomo::data::{Generator, Split};
 use omomo::eval::{Baseline, GroundTruth, Method, PipelineMethod, eval_windows, evaluate, table};
-use omomo::pipeline::SynthesisOptions;
+use omomo::pipeline::{Stage1Pick, SynthesisOptions};
 use omomo::sampler::SamplerKind;
 
 /// Row names of `--rows`, in table order.
@@ -62,10 +62,13 @@ pub struct Args {
     /// reference-contact, gt-hands, baseline, truth (default: all).
     #[arg(long, value_delimiter = ',')]
     pub rows: Option<Vec<String>>,
-    /// Stage-1 candidates per sample, the most plausible hold kept
-    /// (default: the bundle's).
+    /// Stage-1 candidates per sample (default: the bundle's).
     #[arg(long)]
     pub candidates: Option<usize>,
+    /// How the candidates become one palm trajectory: `mean` or
+    /// `hold-cost` (the most plausible hold) (default: the bundle's).
+    #[arg(long)]
+    pub pick: Option<String>,
     /// Write the report as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -107,11 +110,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         (Some(steps), _) => SamplerKind::Ddim { steps },
         (None, kind) => kind,
     };
+    let stage1_pick = match args.pick.as_deref() {
+        None => bundle.sampler.stage1_pick,
+        Some(name) => Stage1Pick::from_name(name)
+            .with_context(|| format!("unknown --pick `{name}`: use mean or hold-cost"))?,
+    };
     let options = |contact_mode| SynthesisOptions {
         sampler,
         contact_mode,
         seed: args.seed,
         stage1_candidates: args.candidates.unwrap_or(bundle.sampler.stage1_candidates),
+        stage1_pick,
         ..SynthesisOptions::default()
     };
     let mut report = serde_json::Map::new();

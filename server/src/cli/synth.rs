@@ -96,6 +96,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
         segment: None,
         stage1_candidates: bundle.sampler.stage1_candidates,
+        stage1_pick: bundle.sampler.stage1_pick,
     };
     let cancel = AtomicBool::new(false);
     let mut bar = ProgressBar::new();
