@@ -13,7 +13,7 @@ pub struct CreateJobRequest {
     #[serde(default = "default_model")]
     #[schema(default = "default")]
     pub model: String,
-    /// Diffusion sampler (default: the model's, DDIM-50 for the shipped
+    /// Diffusion sampler (default: the model's, DDIM-10 for the shipped
     /// model).
     #[serde(default)]
     pub sampler: Option<SamplerName>,
