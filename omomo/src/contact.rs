@@ -353,10 +353,12 @@ impl ContactSolver {
 
     /// Distance of a world point to the nearest vertex of the posed mesh.
     fn distance(&self, pose: &Rigid, p: Vec3) -> f32 {
-        let q = pose.object_point(p);
-        let nearest = self.tree.nearest(q, None);
-        // Indices come from `vertices`, the slice the tree was built on.
-        self.vertices[nearest.index as usize].distance(q)
+        self.gap(pose.object_point(p))
+    }
+
+    /// Distance of an object-frame point to the nearest vertex.
+    fn gap(&self, q: Vec3) -> f32 {
+        self.nearest_vertex(q).distance(q)
     }
 
     /// One palm's trajectory with every frame outside a contact (`labels`)
@@ -382,18 +384,12 @@ impl ContactSolver {
                     return Vec3::ZERO;
                 }
                 let q = poses[t].object_point(out[t]);
-                if self.nearest_vertex(q).distance(q) >= clearance {
+                if self.gap(q) >= clearance {
                     return Vec3::ZERO;
                 }
                 let dir = (q - centre).try_normalize().unwrap_or(Vec3::Z);
-                let mut moved = q;
-                for _ in 0..CLEARANCE_MAX_STEPS {
-                    moved += dir * CLEARANCE_STEP;
-                    if self.nearest_vertex(moved).distance(moved) >= clearance {
-                        break;
-                    }
-                }
-                moved - q
+                let far = q + dir * (CLEARANCE_STEP * CLEARANCE_MAX_STEPS as f32);
+                self.first_clear(q, far, clearance).unwrap_or(far) - q
             })
             .collect();
         // Ease: each frame takes the largest push within reach, scaled down
@@ -439,14 +435,23 @@ impl ContactSolver {
             rotation: Mat3::from_quat(pose.0.normalize()),
             translation: pose.1,
         };
-        let clear = |q: Vec3| self.distance(&rigid, q) >= clearance;
-        if clear(p) || !clear(anchor) {
+        let (from, to) = (rigid.object_point(p), rigid.object_point(anchor));
+        let clear = |q: Vec3| self.gap(q) >= clearance;
+        if clear(from) || !clear(to) {
             return None;
         }
-        let steps = ((anchor - p).length() / CLEARANCE_STEP).ceil().max(1.0) as usize;
+        self.first_clear(from, to, clearance)
+            .map(|q| rigid.world_point(q))
+    }
+
+    /// The first point `clearance` from every vertex on the way from `from`
+    /// to `to` (object frame), walked in [`CLEARANCE_STEP`] steps, `from`
+    /// itself excluded; `None` when none is.
+    fn first_clear(&self, from: Vec3, to: Vec3, clearance: f32) -> Option<Vec3> {
+        let steps = ((to - from).length() / CLEARANCE_STEP).ceil().max(1.0) as usize;
         (1..=steps)
-            .map(|k| p.lerp(anchor, k as f32 / steps as f32))
-            .find(|q| clear(*q))
+            .map(|k| from.lerp(to, k as f32 / steps as f32))
+            .find(|q| self.gap(*q) >= clearance)
     }
 
     /// Applies `mode` to predicted palm trajectories. `object_poses` are
@@ -508,15 +513,16 @@ impl ContactSolver {
                     })
                     .collect();
                 let snap = config.snap_to_surface.then_some(self);
+                let spans = hysteresis_spans(config, &effective);
                 if config.clearance > 0.0 {
                     let mut labels = vec![false; palms.len()];
-                    for (start, end) in hysteresis_spans(config, &effective) {
+                    for &(start, end) in &spans {
                         labels[start..end].fill(true);
                     }
                     let clear = self.keep_clear(config.clearance, &poses, palms, &labels);
-                    hysteresis_hand(config, &poses, &clear, &effective, snap, side)
+                    hysteresis_hand(config, &poses, &clear, &spans, snap, side)
                 } else {
-                    hysteresis_hand(config, &poses, palms, &effective, snap, side)
+                    hysteresis_hand(config, &poses, palms, &spans, snap, side)
                 }
             }
             ContactMode::Off => (
@@ -645,20 +651,20 @@ fn object_moving(config: &HysteresisConfig, poses: &[Rigid], centre: Vec3) -> Ve
         .collect()
 }
 
-/// Hysteresis labelling and rigid attachment with easing for one hand;
-/// with `snap`, each held point is moved onto the nearest mesh vertex.
+/// Rigid attachment with easing for one hand over its contact `spans`
+/// ([`hysteresis_spans`]); with `snap`, each held point is moved onto the
+/// nearest mesh vertex.
 fn hysteresis_hand(
     config: &HysteresisConfig,
     poses: &[Rigid],
     palms: &[Vec3],
-    distances: &[f32],
+    spans: &[(usize, usize)],
     snap: Option<&ContactSolver>,
     side: f32,
 ) -> (Vec<Vec3>, Vec<bool>) {
     let frames = palms.len();
     let mut out = palms.to_vec();
     let mut labels = vec![false; frames];
-    let spans = hysteresis_spans(config, distances);
     // Frames needed to ease over a gap without the correction changing by
     // more than `max_blend_step` a frame (smoothstep's steepest slope is 1.5
     // per unit of its argument).
@@ -667,22 +673,21 @@ fn hysteresis_hand(
         config.blend_frames.max(needed).max(1)
     };
     for (i, &(start, end)) in spans.iter().enumerate() {
-        // Where the palm holds the object: the mean object-frame position of
-        // the prediction over the span (the first frame of a contact is
-        // usually still part of the reach).
-        let sum: Vec3 = (start..end).map(|t| poses[t].object_point(palms[t])).sum();
-        let mean = sum / (end - start) as f32;
-        // An object carried somewhere is held where a person walking
-        // behind it would hold it.
-        let mean = match snap {
-            Some(solver) if config.travel_hold => {
-                solver.travel_hold(&poses[start..end], side).unwrap_or(mean)
-            }
-            _ => mean,
-        };
+        // Where the palm holds the object: an object carried somewhere, where
+        // a person walking behind it would hold it; otherwise the mean
+        // object-frame position of the prediction over the span (the first
+        // frame of a contact is usually still part of the reach).
+        let hold = match snap {
+            Some(solver) if config.travel_hold => solver.travel_hold(&poses[start..end], side),
+            _ => None,
+        }
+        .unwrap_or_else(|| {
+            let sum: Vec3 = (start..end).map(|t| poses[t].object_point(palms[t])).sum();
+            sum / (end - start) as f32
+        });
         let held = match snap {
-            Some(solver) => solver.nearest_vertex(mean),
-            None => mean,
+            Some(solver) => solver.nearest_vertex(hold),
+            None => hold,
         };
         let carried = |t: usize| poses[t].world_point(held);
         // The free trajectory is what `out` holds outside this span: the
