@@ -101,18 +101,15 @@ pub(super) fn motion(
         .collect();
     // A body too far from what it holds steps closer (see `reach_shifts`).
     let shifts = reach_shifts(&skeleton, &roots, &reached, &targets, &contacts);
-    let (roots, rotations) = if shifts.iter().all(|s| *s == Vec3::ZERO) {
-        (roots, reached)
-    } else {
-        let roots: Vec<Vec3> = roots.iter().zip(&shifts).map(|(r, s)| *r + *s).collect();
-        let rotations = rotations
-            .iter()
-            .zip(&roots)
-            .zip(&targets)
-            .map(|((global, root), palms)| reach_palms(&skeleton, *root, *global, *palms))
-            .collect();
-        (roots, rotations)
-    };
+    // Only shifted frames need their arms solved again (from the predicted
+    // pose, as the first time).
+    let (mut roots, predicted, mut rotations) = (roots, rotations, reached);
+    for (t, shift) in shifts.iter().enumerate() {
+        if *shift != Vec3::ZERO {
+            roots[t] += *shift;
+            rotations[t] = reach_palms(&skeleton, roots[t], predicted[t], targets[t]);
+        }
+    }
     // A free hand the arm could not lift clear of the object draws back.
     let rotations = match ctx.options.contact_mode {
         ContactMode::Hysteresis(config) if config.clearance > 0.0 => retract_free_palms(
@@ -227,19 +224,7 @@ fn reach_shifts(
     if raw.iter().all(|r| *r == Vec3::ZERO) {
         return vec![Vec3::ZERO; roots.len()];
     }
-    let radius = (3.0 * REACH_SIGMA) as usize;
-    let mut out: Vec<Vec3> = (0..n)
-        .map(|t| {
-            let (lo, hi) = (t.saturating_sub(radius), (t + radius + 1).min(n));
-            let (mut sum, mut weight) = (Vec3::ZERO, 0.0);
-            for (k, r) in raw.iter().enumerate().take(hi).skip(lo) {
-                let w = (-0.5 * (k.abs_diff(t) as f32 / REACH_SIGMA).powi(2)).exp();
-                sum += w * *r;
-                weight += w;
-            }
-            sum / weight
-        })
-        .collect();
+    let mut out = smooth::gaussian_points(&raw, REACH_SIGMA);
     out.resize(roots.len(), Vec3::ZERO);
     out
 }

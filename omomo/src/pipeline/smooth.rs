@@ -27,10 +27,29 @@ const RADIUS: usize = 5;
 const MEDIAN_RADIUS: usize = 2;
 
 fn kernel() -> [f32; 2 * RADIUS + 1] {
-    std::array::from_fn(|i| {
-        let d = i as f32 - RADIUS as f32;
-        (-0.5 * (d / SIGMA_FRAMES).powi(2)).exp()
-    })
+    std::array::from_fn(|i| gaussian_weight(i as f32 - RADIUS as f32, SIGMA_FRAMES))
+}
+
+fn gaussian_weight(frames: f32, sigma: f32) -> f32 {
+    (-0.5 * (frames / sigma).powi(2)).exp()
+}
+
+/// Gaussian (σ = `sigma` frames, cut at 3σ, renormalised at the ends) of a
+/// point trajectory, without the median.
+pub fn gaussian_points(points: &[Vec3], sigma: f32) -> Vec<Vec3> {
+    let n = points.len();
+    let radius = (3.0 * sigma) as usize;
+    (0..n)
+        .map(|t| {
+            let (mut sum, mut weight) = (Vec3::ZERO, 0.0);
+            for s in neighbours(t, radius, n) {
+                let w = gaussian_weight(s.abs_diff(t) as f32, sigma);
+                sum += points[s] * w;
+                weight += w;
+            }
+            sum / weight
+        })
+        .collect()
 }
 
 fn neighbours(t: usize, radius: usize, len: usize) -> std::ops::Range<usize> {
@@ -119,6 +138,23 @@ mod tests {
         for (t, p) in smooth.iter().enumerate().take(33).skip(7) {
             assert!((p.x - 0.01 * t as f32).abs() < 1e-5, "ramp kept at {t}");
             assert!((p.z - 1.0).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn a_step_becomes_a_symmetric_ramp_over_three_sigma() {
+        let points: Vec<Vec3> = (0..60)
+            .map(|t| Vec3::splat(if t < 30 { 0.0 } else { 1.0 }))
+            .collect();
+        let smooth = gaussian_points(&points, 4.0);
+        assert_eq!(smooth.len(), 60);
+        // Untouched beyond 3σ of the step, halfway at it, and symmetric.
+        assert_eq!(smooth[17], Vec3::ZERO);
+        assert_eq!(smooth[42], Vec3::ONE);
+        for k in 0..12 {
+            let (below, above) = (smooth[29 - k].x, smooth[30 + k].x);
+            assert!((below + above - 1.0).abs() < 1e-5, "{k}: {below} {above}");
+            assert!(below < smooth[30 - k].x || k == 0);
         }
     }
 
