@@ -12,9 +12,10 @@ use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 use burn::prelude::Device;
+use motion_format::HumanMotion;
 use omomo::bundle::ModelBundle;
 use omomo::data::generate::GeneratorConfig;
-use omomo::data::{Generator, ObjectKind};
+use omomo::data::{Generator, InteractionSequence, ObjectKind};
 use omomo::pipeline::{Progress, Stage, Stage1Pick, SynthesisOptions, synthesize};
 use omomo::sampler::SamplerKind;
 use omomo::windows::WindowPlan;
@@ -206,11 +207,10 @@ fn given_palms_replace_stage_one_and_the_arms_reach_them() {
     assert!(err.to_string().contains("palm frames"), "{err}");
 }
 
-#[test]
-fn stage_one_candidates_keep_the_palms_nearest_the_moving_object() {
-    let Some(mocap) = mocap_dir() else { return };
-    let generator = Generator::from_mocap_dir(&mocap).unwrap();
-    let seq = generator
+/// One box sequence of the generator, for the stage-1 candidate tests.
+fn box_sequence(mocap: &Path) -> InteractionSequence {
+    Generator::from_mocap_dir(mocap)
+        .unwrap()
         .dataset(&GeneratorConfig {
             sequences: 1,
             seed: 9,
@@ -218,30 +218,44 @@ fn stage_one_candidates_keep_the_palms_nearest_the_moving_object() {
             height_range: (1.7, 1.7),
         })
         .unwrap()
-        .remove(0);
-    let bundle = shipped_model();
-    let cancel = AtomicBool::new(false);
-    let run = |candidates| {
-        let options = SynthesisOptions {
-            sampler: SamplerKind::Ddim { steps: 3 },
-            samples: 2,
-            seed: 4,
-            stage1_candidates: candidates,
-            ..SynthesisOptions::default()
-        };
-        synthesize(
-            &bundle,
-            &Device::flex(),
-            &seq.track,
-            &seq.mesh,
-            &options,
-            &mut |_| {},
-            &cancel,
-        )
-        .unwrap()
+        .remove(0)
+}
+
+/// Two samples of `seq` (DDIM-3, seed 4) with `candidates` stage-1 draws
+/// combined by `stage1_pick`.
+fn synth_candidates(
+    bundle: &ModelBundle,
+    seq: &InteractionSequence,
+    candidates: usize,
+    stage1_pick: Stage1Pick,
+) -> Vec<HumanMotion> {
+    let options = SynthesisOptions {
+        sampler: SamplerKind::Ddim { steps: 3 },
+        samples: 2,
+        seed: 4,
+        stage1_candidates: candidates,
+        stage1_pick,
+        ..SynthesisOptions::default()
     };
-    let plain = run(1);
-    let picked = run(4);
+    synthesize(
+        bundle,
+        &Device::flex(),
+        &seq.track,
+        &seq.mesh,
+        &options,
+        &mut |_| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap()
+}
+
+#[test]
+fn stage_one_candidates_keep_the_palms_nearest_the_moving_object() {
+    let Some(mocap) = mocap_dir() else { return };
+    let seq = box_sequence(&mocap);
+    let bundle = shipped_model();
+    let plain = synth_candidates(&bundle, &seq, 1, Stage1Pick::HoldCost);
+    let picked = synth_candidates(&bundle, &seq, 4, Stage1Pick::HoldCost);
     assert_eq!(picked.len(), 2, "one motion per sample, not per candidate");
     for m in &picked {
         assert_eq!(m.frame_count(), seq.motion.frame_count());
@@ -249,7 +263,7 @@ fn stage_one_candidates_keep_the_palms_nearest_the_moving_object() {
     }
     // Held frames: with four draws to choose from, each sample holds the
     // object at least as often as the plain draw (candidate 0 is that draw).
-    let held = |ms: &[motion_format::HumanMotion]| -> Vec<usize> {
+    let held = |ms: &[HumanMotion]| -> Vec<usize> {
         ms.iter()
             .map(|m| m.contacts.iter().filter(|c| c.left || c.right).count())
             .collect()
@@ -264,49 +278,23 @@ fn stage_one_candidates_keep_the_palms_nearest_the_moving_object() {
 #[test]
 fn averaged_candidates_give_one_motion_per_sample_with_calmer_hands() {
     let Some(mocap) = mocap_dir() else { return };
-    let seq = Generator::from_mocap_dir(&mocap)
-        .unwrap()
-        .dataset(&GeneratorConfig {
-            sequences: 1,
-            seed: 9,
-            kinds: vec![ObjectKind::ALL[0]],
-            height_range: (1.7, 1.7),
-        })
-        .unwrap()
-        .remove(0);
+    let seq = box_sequence(&mocap);
     let bundle = shipped_model();
-    let cancel = AtomicBool::new(false);
-    let run = |candidates, stage1_pick| {
-        let options = SynthesisOptions {
-            sampler: SamplerKind::Ddim { steps: 3 },
-            samples: 2,
-            seed: 4,
-            stage1_candidates: candidates,
-            stage1_pick,
-            ..SynthesisOptions::default()
-        };
-        synthesize(
-            &bundle,
-            &Device::flex(),
-            &seq.track,
-            &seq.mesh,
-            &options,
-            &mut |_| {},
-            &cancel,
-        )
-        .unwrap()
-    };
-    let plain = run(1, Stage1Pick::Mean);
-    let mean = run(4, Stage1Pick::Mean);
+    let plain = synth_candidates(&bundle, &seq, 1, Stage1Pick::Mean);
+    let mean = synth_candidates(&bundle, &seq, 4, Stage1Pick::Mean);
     assert_eq!(mean.len(), 2, "one motion per sample, not per candidate");
     for m in &mean {
         assert_eq!(m.frame_count(), seq.motion.frame_count());
         assert!(m.joint_positions.iter().flatten().all(|p| p.is_finite()));
     }
-    assert_eq!(mean, run(4, Stage1Pick::Mean), "same seed, same motion");
+    assert_eq!(
+        mean,
+        synth_candidates(&bundle, &seq, 4, Stage1Pick::Mean),
+        "same seed, same motion"
+    );
     // The mean of four palm draws moves the hands less from frame to frame
     // than one draw: its sample noise has partly cancelled.
-    let palm_path = |ms: &[motion_format::HumanMotion]| -> f32 {
+    let palm_path = |ms: &[HumanMotion]| -> f32 {
         ms.iter()
             .map(|m| {
                 m.joint_positions
