@@ -88,13 +88,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.samples == 0 {
         anyhow::bail!("--samples must be at least 1");
     }
-    let rows: Vec<String> = match (&args.rows, args.model_only) {
+    let wanted: Vec<String> = match (&args.rows, args.model_only) {
         (Some(rows), false) => rows.iter().map(|r| r.trim().to_string()).collect(),
         (None, true) => vec!["model".to_string()],
         (None, false) => ROWS.iter().map(|r| r.to_string()).collect(),
         (Some(_), true) => anyhow::bail!("--rows and --model-only exclude each other"),
     };
-    if let Some(bad) = rows.iter().find(|r| !ROWS.contains(&r.as_str())) {
+    if let Some(bad) = wanted.iter().find(|r| !ROWS.contains(&r.as_str())) {
         anyhow::bail!("unknown row `{bad}`: use {}", ROWS.join(", "));
     }
     let model_dir = args
@@ -186,7 +186,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let methods: Vec<&mut dyn Method> = all
             .into_iter()
             .zip(ROWS)
-            .filter(|(_, name)| rows.iter().any(|r| r == name))
+            .filter(|(_, name)| wanted.iter().any(|r| r == name))
             .map(|(m, _)| m)
             .collect();
         let mut rows = Vec::new();
