@@ -32,7 +32,9 @@
 //!   by someone: while the object moves
 //!   (faster than `moving_speed` or `moving_turn_rate`, dilated by
 //!   `moving_margin_frames`), a palm within `moving_reach` of it counts as in
-//!   contact even when the prediction stops short of the surface. Around each
+//!   contact even when the prediction stops short of the surface, and when
+//!   neither palm is that close the nearer one holds it
+//!   (`moving_held_by_nearer`). Around each
 //!   span the correction (carried minus free position) is blended in before
 //!   the onset and decays after the release with a smoothstep, over at least
 //!   `blend_frames` and longer when needed to keep its change below
@@ -140,6 +142,10 @@ pub struct HysteresisConfig {
     pub moving_speed: f32,
     /// ...or turns faster than this, radians per second.
     pub moving_turn_rate: f32,
+    /// While the object moves and neither palm is within `moving_reach`,
+    /// the nearer palm holds it anyway: nothing moves a real object but
+    /// the person (the pose log comes from a phone strapped to it).
+    pub moving_held_by_nearer: bool,
     /// Frames before and after motion that still count as moving (the
     /// grip comes before the lift and stays until after the set-down).
     pub moving_margin_frames: usize,
@@ -179,6 +185,7 @@ impl Default for HysteresisConfig {
             moving_reach: 0.6,
             moving_speed: 0.05,
             moving_turn_rate: 0.2,
+            moving_held_by_nearer: true,
             moving_margin_frames: 12,
             frame_rate: 30.0,
             snap_to_surface: true,
@@ -494,15 +501,26 @@ impl ContactSolver {
             ContactMode::Hysteresis(config) => object_moving(config, &poses, self.centre),
             _ => Vec::new(),
         };
-        let solve_hand = |palms: &[Vec3], distances: &[f32], side: f32| match mode {
+        // Per frame, whether this palm is the nearer one (ties: the left).
+        let left_nearer: Vec<bool> = left_distance
+            .iter()
+            .zip(&right_distance)
+            .map(|(l, r)| l <= r)
+            .collect();
+        let right_nearer: Vec<bool> = left_nearer.iter().map(|l| !l).collect();
+        let solve_hand = |palms: &[Vec3], distances: &[f32], nearer: &[bool], side: f32| match mode
+        {
             ContactMode::Reference => reference_hand(&poses, palms, distances),
             ContactMode::Hysteresis(config) => {
                 // A palm within reach of a moving object holds it.
                 let effective: Vec<f32> = distances
                     .iter()
                     .zip(&moving)
-                    .map(|(d, m)| {
-                        if *m && *d < config.moving_reach {
+                    .zip(nearer)
+                    .map(|((d, m), near)| {
+                        if *m
+                            && (*d < config.moving_reach || (config.moving_held_by_nearer && *near))
+                        {
                             0.0
                         } else if !*m && !config.static_contacts {
                             // Nothing says a resting object is touched.
@@ -533,8 +551,8 @@ impl ContactSolver {
                     .collect(),
             ),
         };
-        let (left_out, left_labels) = solve_hand(left, &left_distance, 1.0);
-        let (right_out, right_labels) = solve_hand(right, &right_distance, -1.0);
+        let (left_out, left_labels) = solve_hand(left, &left_distance, &left_nearer, 1.0);
+        let (right_out, right_labels) = solve_hand(right, &right_distance, &right_nearer, -1.0);
         Ok(ContactResult {
             left: left_out,
             right: right_out,

@@ -444,11 +444,26 @@ fn a_palm_within_reach_of_a_moving_object_holds_it_on_the_surface() {
             "frame {t}: untouched"
         );
     }
-    // Out of reach: never held, even while the box moves.
+    // Out of reach, with the other palm holding: never held, even while
+    // the box moves.
     assert!(out.contacts.iter().all(|h| !h.left));
-    // The rule can be turned off.
+    // Both out of reach: someone moves the box, so the nearer palm holds it.
+    let farther: Vec<Vec3> = (0..FRAMES)
+        .map(|t| on_box(t, GRIP + Vec3::new(0.9, 0.0, 0.0)))
+        .collect();
+    let nearer = c
+        .solver
+        .solve(&ContactMode::default(), &c.poses, &far, &farther)
+        .expect("solve");
+    for t in [70, 90, 215] {
+        assert!(nearer.contacts[t].left, "frame {t}: the nearer palm holds");
+    }
+    assert!(nearer.contacts.iter().all(|h| !h.right));
+    assert!(!nearer.contacts[10].left, "the resting box is not held");
+    // The rules can be turned off.
     let off = ContactMode::Hysteresis(HysteresisConfig {
         moving_reach: 0.0,
+        moving_held_by_nearer: false,
         ..HysteresisConfig::default()
     });
     let plain = c.solver.solve(&off, &c.poses, &far, &short).expect("solve");

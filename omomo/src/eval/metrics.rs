@@ -24,6 +24,19 @@ pub fn hand_jpe_mm(pred: &[Joints], gt: &[Joints]) -> f32 {
         )
 }
 
+/// Hand JPE (mm) over the frames where `keep` is true (e.g. the true
+/// contact frames); 0 when none is.
+pub fn hand_jpe_where_mm(pred: &[Joints], gt: &[Joints], keep: &[bool]) -> f32 {
+    1000.0
+        * mean(
+            pred.iter()
+                .zip(gt)
+                .zip(keep)
+                .filter(|(_, k)| **k)
+                .flat_map(|((p, g), _)| [22, 23].map(|j| p[j].distance(g[j]))),
+        )
+}
+
 /// MPJPE (mm): mean L2 over all 24 joints after subtracting each motion's
 /// own root (joint 0).
 pub fn mpjpe_mm(pred: &[Joints], gt: &[Joints]) -> f32 {

@@ -84,6 +84,10 @@ pub fn eval_windows(seqs: &[StoredSequence]) -> Vec<EvalWindow> {
 pub struct SampleMetrics {
     /// Palm error, mm.
     pub hand_jpe_mm: f32,
+    /// Palm error over the frames the truth is in contact, mm.
+    pub hand_jpe_contact_mm: f32,
+    /// Palm error over the frames the truth is not in contact, mm.
+    pub hand_jpe_free_mm: f32,
     /// Root-relative joint error, mm.
     pub mpjpe_mm: f32,
     /// Root position error, mm.
@@ -127,6 +131,12 @@ pub fn sample_metrics(
     let points: Vec<Vec<Vec3>> = p.iter().map(body_points).collect();
     SampleMetrics {
         hand_jpe_mm: metrics::hand_jpe_mm(p, g),
+        hand_jpe_contact_mm: metrics::hand_jpe_where_mm(p, g, &gt_contacts[..n]),
+        hand_jpe_free_mm: metrics::hand_jpe_where_mm(
+            p,
+            g,
+            &gt_contacts[..n].iter().map(|c| !c).collect::<Vec<_>>(),
+        ),
         mpjpe_mm: metrics::mpjpe_mm(p, g),
         t_root_mm: metrics::root_translation_mm(p, g),
         o_root: metrics::root_orientation(&root_p, &root_g),
@@ -205,6 +215,10 @@ impl Method for Baseline<'_> {
 pub struct Averages {
     /// Hand JPE, mm.
     pub hand_jpe_mm: f32,
+    /// Hand JPE over true-contact frames, mm.
+    pub hand_jpe_contact_mm: f32,
+    /// Hand JPE over frames without true contact, mm.
+    pub hand_jpe_free_mm: f32,
     /// MPJPE, mm.
     pub mpjpe_mm: f32,
     /// T_root, mm.
@@ -232,6 +246,8 @@ fn average(ms: &[SampleMetrics]) -> Averages {
     let s = |f: &dyn Fn(&SampleMetrics) -> f32| ms.iter().map(f).sum::<f32>() / n;
     Averages {
         hand_jpe_mm: s(&|m| m.hand_jpe_mm),
+        hand_jpe_contact_mm: s(&|m| m.hand_jpe_contact_mm),
+        hand_jpe_free_mm: s(&|m| m.hand_jpe_free_mm),
         mpjpe_mm: s(&|m| m.mpjpe_mm),
         t_root_mm: s(&|m| m.t_root_mm),
         o_root: s(&|m| m.o_root),

@@ -1,17 +1,30 @@
-//! Foot planting: a foot that stands on the floor stays where it stands.
+//! Foot placement: a foot that stands on the floor stays where it stands,
+//! and steps when the body leaves it behind.
 //!
-//! The body stage predicts each frame's pose on its own terms, so a foot
-//! that should be planted drifts a little from frame to frame (foot
-//! sliding). After stitching, each foot's stance spans are found (ankle
-//! and toe near the floor and slow), the ankle is held at its mean
-//! horizontal position over the span (its height as predicted) and the
-//! foot at its mean orientation (so the toe stays put too), and the leg is
-//! bent by two-bone IK (hip → knee → ankle, knee towards where it was) to
-//! put it there. Corrections ease
-//! in and out over a few frames, so nothing jumps. Only leg rotations
-//! change; the pelvis trajectory is left alone.
+//! The body stage predicts each frame's pose on its own terms. Trained
+//! briefly, it often moves the whole body over the floor without moving
+//! the legs (the feet glide with the pelvis), and where it does step, a
+//! planted foot still drifts a little from frame to frame. Both read as
+//! foot sliding. After stitching, each foot near the floor is therefore
+//! driven by a small state machine instead of the prediction:
+//!
+//! - **standing**: the ankle stays at its anchor and the foot at its
+//!   orientation there;
+//! - **stepping**: when the predicted foot has moved more than
+//!   [`STEP_TRIGGER`] (or turned more than [`STEP_TURN`]) from the anchor
+//!   and the other foot stands, the foot lifts and swings in
+//!   [`SWING_FRAMES`] frames to where the prediction will be when it lands,
+//!   a little further in the direction of travel ([`STEP_LEAD`]), so the
+//!   body passes over it as in walking;
+//! - **free**: a foot the prediction lifts off the floor (kneeling, a
+//!   raised leg) follows the prediction, and stands again where it comes
+//!   down.
+//!
+//! The leg is bent by two-bone IK (hip → knee → ankle, knee towards where
+//! it was) to put the ankle there. Only leg rotations change; the pelvis
+//! trajectory is left alone.
 
-use glam::{Quat, Vec2, Vec3};
+use glam::{Quat, Vec3};
 use motion_format::{ROTATED_JOINT_COUNT, Skeleton};
 
 use crate::data::kin::{Pose, two_bone_ik};
@@ -19,29 +32,49 @@ use crate::data::kin::{Pose, two_bone_ik};
 /// Hip → knee → ankle, and the toe joint, of the left and right leg.
 const LEGS: [([usize; 3], usize); 2] = [([1, 4, 7], 10), ([2, 5, 8], 11)];
 
-/// A foot may stand when its ankle is this close to the floor, metres
-/// (the foot-sliding metric's ankle band)...
-const ANKLE_HEIGHT: f32 = 0.10;
-/// ...its toe this close...
-const TOE_HEIGHT: f32 = 0.06;
-/// ...and its ankle moves less than this per frame, metres (0.9 m/s).
-const STANCE_STEP: f32 = 0.05;
-/// Stance spans shorter than this are not planted, frames.
-const MIN_STANCE: usize = 3;
-/// Gaps shorter than this between two stance spans are closed, frames.
-const MIN_GAP: usize = 3;
-/// Frames over which a correction eases in and out.
-const EASE: usize = 5;
+/// A foot is on the floor while its predicted ankle is this close to it,
+/// metres (a gliding body's feet float a little above a standing height of
+/// about 8 cm).
+const ANKLE_HEIGHT: f32 = 0.15;
+/// A standing foot steps when the prediction has left it this far behind,
+/// metres (about half a short stride)...
+const STEP_TRIGGER: f32 = 0.12;
+/// ...or turned this far from it, radians.
+const STEP_TURN: f32 = 0.5;
+/// Frames of one swing (0.3 s at 30 fps).
+const SWING_FRAMES: usize = 9;
+/// A step lands ahead of the predicted foot by this fraction of the
+/// distance the prediction moves during the swing.
+const STEP_LEAD: f32 = 0.5;
+/// Height of the swing arc at its middle, metres.
+const SWING_LIFT: f32 = 0.08;
 
-/// `rotations` with every standing foot planted; `roots` are the pelvis
-/// positions per frame.
+/// What one foot does at one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Foot {
+    /// Held at an ankle position and foot rotation.
+    Standing { ankle: Vec3, rotation: Quat },
+    /// Swinging from one stand to the next, `k` of [`SWING_FRAMES`] done.
+    Stepping {
+        from: (Vec3, Quat),
+        to: (Vec3, Quat),
+        k: usize,
+        /// Whether the foot is off the floor when it lands.
+        lands_free: bool,
+    },
+    /// Following the prediction.
+    Free,
+}
+
+/// `rotations` with the feet placed (see the module doc); `roots` are the
+/// pelvis positions per frame.
 pub(super) fn plant_feet(
     skeleton: &Skeleton,
     roots: &[Vec3],
     rotations: Vec<[Quat; ROTATED_JOINT_COUNT]>,
 ) -> Vec<[Quat; ROTATED_JOINT_COUNT]> {
     let n = rotations.len().min(roots.len());
-    if n < MIN_STANCE {
+    if n < 2 {
         return rotations;
     }
     let positions: Vec<_> = (0..n)
@@ -53,17 +86,94 @@ pub(super) fn plant_feet(
             .map(|p| p[10].z.min(p[11].z))
             .collect::<Vec<_>>(),
     );
-    // Per leg: the horizontal correction of its ankle and the foot
-    // orientation to blend towards, per frame.
-    let corrections: Vec<Vec<Correction>> = LEGS
-        .iter()
-        .map(|&([_, _, ankle], toe)| {
-            let ankles: Vec<Vec3> = positions.iter().map(|p| p[ankle]).collect();
-            let toes: Vec<Vec3> = positions.iter().map(|p| p[toe]).collect();
-            let feet: Vec<Quat> = rotations[..n].iter().map(|r| r[ankle]).collect();
-            corrections(&ankles, &feet, &stance_spans(&ankles, &toes, floor))
-        })
-        .collect();
+    let predicted = |t: usize, ankle: usize| (positions[t][ankle], rotations[t][ankle]);
+    let on_floor = |p: Vec3| p.z - floor < ANKLE_HEIGHT;
+    // Per leg, the ankle position and foot rotation per frame (None: as
+    // predicted).
+    let mut placed: [Vec<Option<(Vec3, Quat)>>; 2] = [vec![None; n], vec![None; n]];
+    let mut feet: [Foot; 2] = std::array::from_fn(|leg| {
+        let (p, q) = predicted(0, LEGS[leg].0[2]);
+        if on_floor(p) {
+            Foot::Standing {
+                ankle: p,
+                rotation: q,
+            }
+        } else {
+            Foot::Free
+        }
+    });
+    for t in 0..n {
+        for leg in 0..2 {
+            let ankle = LEGS[leg].0[2];
+            let (p, q) = predicted(t, ankle);
+            let other_stands = matches!(feet[1 - leg], Foot::Standing { .. } | Foot::Free);
+            feet[leg] = match feet[leg] {
+                Foot::Free if on_floor(p) => Foot::Standing {
+                    ankle: p,
+                    rotation: q,
+                },
+                Foot::Free => Foot::Free,
+                Foot::Standing { ankle: a, rotation } => {
+                    let lifted = !on_floor(p);
+                    let left_behind = (p - a).truncate().length() > STEP_TRIGGER
+                        || q.angle_between(rotation) > STEP_TURN;
+                    // Of two feet left behind, the one further behind goes.
+                    let first = match feet[1 - leg] {
+                        Foot::Standing { ankle: b, .. } => {
+                            let other = predicted(t, LEGS[1 - leg].0[2]).0;
+                            (p - a).truncate().length() >= (other - b).truncate().length()
+                                || leg == 1
+                        }
+                        _ => true,
+                    };
+                    if lifted || (left_behind && other_stands && first) {
+                        let land = (t + SWING_FRAMES).min(n - 1);
+                        let (mut to, to_rotation) = predicted(land, ankle);
+                        let lands_free = !on_floor(to);
+                        if !lands_free {
+                            to += STEP_LEAD * (to - p).with_z(0.0);
+                        }
+                        Foot::Stepping {
+                            from: (a, rotation),
+                            to: (to, to_rotation),
+                            k: 0,
+                            lands_free,
+                        }
+                    } else {
+                        Foot::Standing { ankle: a, rotation }
+                    }
+                }
+                Foot::Stepping {
+                    to, k, lands_free, ..
+                } if k + 1 >= SWING_FRAMES => {
+                    if lands_free {
+                        Foot::Free
+                    } else {
+                        Foot::Standing {
+                            ankle: to.0,
+                            rotation: to.1,
+                        }
+                    }
+                }
+                Foot::Stepping {
+                    from,
+                    to,
+                    k,
+                    lands_free,
+                } => Foot::Stepping {
+                    from,
+                    to,
+                    k: k + 1,
+                    lands_free,
+                },
+            };
+            placed[leg][t] = match feet[leg] {
+                Foot::Standing { ankle, rotation } => Some((ankle, rotation)),
+                Foot::Stepping { from, to, k, .. } => Some(swing_at(from, to, k + 1)),
+                Foot::Free => None,
+            };
+        }
+    }
     let mut out = rotations;
     for t in 0..n {
         let mut pose = Pose {
@@ -71,19 +181,29 @@ pub(super) fn plant_feet(
             global: out[t],
         };
         for (leg, &(chain, _)) in LEGS.iter().enumerate() {
-            let c = corrections[leg][t];
-            if c.weight <= 0.0 {
+            let Some((target, rotation)) = placed[leg][t] else {
                 continue;
-            }
-            let now = skeleton.positions_from_global(pose.root, &pose.global);
-            let target = now[chain[2]] + c.shift.extend(0.0);
+            };
+            let knee = positions[t][chain[1]];
             // The foot's orientation first: IK keeps the end joint's.
-            pose.global[chain[2]] = pose.global[chain[2]].slerp(c.foot, c.weight).normalize();
-            two_bone_ik(skeleton, &mut pose, chain, target, now[chain[1]]);
+            pose.global[chain[2]] = rotation;
+            two_bone_ik(skeleton, &mut pose, chain, target, knee);
         }
         out[t] = pose.global;
     }
     out
+}
+
+/// Ankle position and foot rotation `k` frames into a swing: smoothstep
+/// along the floor, a sine arc up, the rotation turned along.
+fn swing_at(from: (Vec3, Quat), to: (Vec3, Quat), k: usize) -> (Vec3, Quat) {
+    let x = k as f32 / SWING_FRAMES as f32;
+    let s = smoothstep(x);
+    let lift = SWING_LIFT * (std::f32::consts::PI * x).sin();
+    (
+        from.0.lerp(to.0, s) + Vec3::Z * lift,
+        from.1.slerp(to.1, s).normalize(),
+    )
 }
 
 /// The floor under the feet: a low percentile of the lowest toe height per
@@ -97,121 +217,6 @@ fn floor_height(lowest: &[f32]) -> f32 {
     sorted[sorted.len() / 10]
 }
 
-/// Stance spans `[start, end)` of one foot.
-fn stance_spans(ankles: &[Vec3], toes: &[Vec3], floor: f32) -> Vec<(usize, usize)> {
-    let n = ankles.len();
-    let standing: Vec<bool> = (0..n)
-        .map(|t| {
-            let step = if t + 1 < n {
-                (ankles[t + 1] - ankles[t]).truncate().length()
-            } else {
-                (ankles[t] - ankles[t.saturating_sub(1)])
-                    .truncate()
-                    .length()
-            };
-            ankles[t].z - floor < ANKLE_HEIGHT
-                && toes[t].z - floor < TOE_HEIGHT
-                && step < STANCE_STEP
-        })
-        .collect();
-    let mut spans: Vec<(usize, usize)> = Vec::new();
-    let mut t = 0;
-    while t < n {
-        if !standing[t] {
-            t += 1;
-            continue;
-        }
-        let start = t;
-        while t < n && standing[t] {
-            t += 1;
-        }
-        match spans.last_mut() {
-            Some(last) if start - last.1 < MIN_GAP => last.1 = t,
-            _ => spans.push((start, t)),
-        }
-    }
-    spans.retain(|(s, e)| e - s >= MIN_STANCE);
-    spans
-}
-
-/// What planting does to one foot at one frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Correction {
-    /// Horizontal move of the ankle, metres.
-    shift: Vec2,
-    /// Global rotation the foot is blended towards...
-    foot: Quat,
-    /// ...by this much (0: untouched, 1: planted).
-    weight: f32,
-}
-
-impl Correction {
-    const NONE: Self = Self {
-        shift: Vec2::ZERO,
-        foot: Quat::IDENTITY,
-        weight: 0.0,
-    };
-}
-
-/// Per frame, the move that holds the ankle at its span's mean position and
-/// the foot at its mean orientation, eased in before and out after each
-/// span.
-fn corrections(ankles: &[Vec3], feet: &[Quat], spans: &[(usize, usize)]) -> Vec<Correction> {
-    let n = ankles.len();
-    let mut out = vec![Correction::NONE; n];
-    for (i, &(start, end)) in spans.iter().enumerate() {
-        let anchor =
-            (start..end).map(|t| ankles[t].truncate()).sum::<Vec2>() / (end - start) as f32;
-        let foot = mean_rotation(&feet[start..end]);
-        for t in start..end {
-            out[t] = Correction {
-                shift: anchor - ankles[t].truncate(),
-                foot,
-                weight: 1.0,
-            };
-        }
-        let previous_end = if i == 0 { 0 } else { spans[i - 1].1 };
-        let next_start = spans.get(i + 1).map_or(n, |s| s.0);
-        let (first, last) = (out[start].shift, out[end - 1].shift);
-        let ease_in = EASE.min(start - previous_end);
-        for k in 0..ease_in {
-            let w = smoothstep((k + 1) as f32 / (ease_in + 1) as f32);
-            out[start - ease_in + k] = Correction {
-                shift: w * first,
-                foot,
-                weight: w,
-            };
-        }
-        let ease_out = EASE.min(next_start - end);
-        for k in 0..ease_out {
-            let w = 1.0 - smoothstep((k + 1) as f32 / (ease_out + 1) as f32);
-            out[end + k] = Correction {
-                shift: w * last,
-                foot,
-                weight: w,
-            };
-        }
-    }
-    out
-}
-
-/// The normalised sum of `rotations`, each flipped into the first one's
-/// hemisphere (close to the true mean for rotations this close together).
-fn mean_rotation(rotations: &[Quat]) -> Quat {
-    let Some(&first) = rotations.first() else {
-        return Quat::IDENTITY;
-    };
-    let sum = rotations.iter().fold(glam::Vec4::ZERO, |acc, q| {
-        let v = glam::Vec4::from(*q);
-        if v.dot(glam::Vec4::from(first)) < 0.0 {
-            acc - v
-        } else {
-            acc + v
-        }
-    });
-    sum.try_normalize().map_or(first, Quat::from_vec4)
-}
-
 fn smoothstep(x: f32) -> f32 {
     let x = x.clamp(0.0, 1.0);
     x * x * (3.0 - 2.0 * x)
@@ -222,54 +227,103 @@ mod tests {
     use super::*;
     use crate::eval::metrics::foot_sliding;
 
-    /// A person standing still while the whole body glides 1 cm a frame
-    /// (both feet skate), then stepping up onto nothing (feet in the air).
-    fn gliding() -> (Skeleton, Vec<Vec3>, Vec<[Quat; ROTATED_JOINT_COUNT]>) {
+    /// A person standing still while the whole body glides `speed` metres a
+    /// frame along x (both feet skate with it) for `glide` frames, then
+    /// rising 0.3 m (feet in the air) until frame `len`.
+    fn gliding(
+        speed: f32,
+        glide: usize,
+        len: usize,
+    ) -> (Skeleton, Vec<Vec3>, Vec<[Quat; ROTATED_JOINT_COUNT]>) {
         let skeleton = Skeleton::default_body();
         let rest = skeleton.rest_positions();
         let standing_height = rest[0].z - rest[10].z.min(rest[11].z);
-        let roots: Vec<Vec3> = (0..60)
+        let roots: Vec<Vec3> = (0..len)
             .map(|t| {
-                let lift = if t >= 40 { 0.3 } else { 0.0 };
-                Vec3::new(0.01 * t as f32, 0.0, standing_height + lift)
+                let lift = if t >= glide { 0.3 } else { 0.0 };
+                Vec3::new(speed * t.min(glide) as f32, 0.0, standing_height + lift)
             })
             .collect();
         (
             skeleton,
             roots,
-            vec![[Quat::IDENTITY; ROTATED_JOINT_COUNT]; 60],
+            vec![[Quat::IDENTITY; ROTATED_JOINT_COUNT]; len],
         )
+    }
+
+    fn positions(
+        skeleton: &Skeleton,
+        roots: &[Vec3],
+        rotations: &[[Quat; ROTATED_JOINT_COUNT]],
+    ) -> Vec<[Vec3; 24]> {
+        roots
+            .iter()
+            .zip(rotations)
+            .map(|(r, g)| skeleton.positions_from_global(*r, g))
+            .collect()
     }
 
     #[test]
     fn standing_feet_stop_sliding_and_lifted_feet_are_left_alone() {
-        let (skeleton, roots, rotations) = gliding();
-        let before: Vec<_> = (0..60)
-            .map(|t| skeleton.positions_from_global(roots[t], &rotations[t]))
-            .collect();
+        let (skeleton, roots, rotations) = gliding(0.01, 40, 60);
+        let before = positions(&skeleton, &roots, &rotations);
         let planted = plant_feet(&skeleton, &roots, rotations.clone());
-        let after: Vec<_> = (0..60)
-            .map(|t| skeleton.positions_from_global(roots[t], &planted[t]))
-            .collect();
+        let after = positions(&skeleton, &roots, &planted);
         let (fs_before, fs_after) = (foot_sliding(&before), foot_sliding(&after));
         assert!(
             fs_after < 0.3 * fs_before,
             "foot sliding {fs_before} → {fs_after}"
         );
-        // While standing, the ankles hold still (inside the span, away from
-        // the eases).
+        // Until the body has moved a step's trigger distance, both ankles
+        // hold still (to the IK's reach clamp: these legs are straight).
         for ankle in [7, 8] {
-            let drift = (after[30][ankle] - after[10][ankle]).truncate().length();
-            assert!(drift < 0.01, "ankle {ankle} drifted {drift} m");
+            let drift = (after[10][ankle] - after[0][ankle]).truncate().length();
+            assert!(drift < 5e-3, "ankle {ankle} drifted {drift} m");
         }
-        // In the air, nothing changes.
-        for t in 48..60 {
+        // In the air, once the last swing has landed, nothing changes.
+        for t in 40 + SWING_FRAMES + 1..60 {
             assert_eq!(planted[t], rotations[t], "frame {t}");
         }
         // Bone lengths are kept: only rotations changed.
+        for t in [20, 30] {
+            let shin = |p: &[Vec3; 24]| (p[7] - p[4]).length();
+            assert!((shin(&after[t]) - shin(&before[t])).abs() < 1e-4);
+        }
+    }
+
+    #[test]
+    fn a_gliding_body_walks_one_foot_at_a_time() {
+        // 1.5 m over 3 s with no leg motion in the prediction.
+        let (skeleton, roots, rotations) = gliding(0.015, 100, 100);
+        let before = positions(&skeleton, &roots, &rotations);
+        let walked = plant_feet(&skeleton, &roots, rotations);
+        let after = positions(&skeleton, &roots, &walked);
+        let moving = |t: usize, ankle: usize| {
+            (after[t + 1][ankle] - after[t][ankle]).truncate().length() > 0.005
+        };
+        for ankle in [7, 8] {
+            let steps = (1..99)
+                .filter(|&t| moving(t, ankle) && !moving(t - 1, ankle))
+                .count();
+            assert!(steps >= 3, "ankle {ankle} stepped {steps} times");
+            // The feet keep up with the body.
+            let behind = (after[99][0] - after[99][ankle]).truncate().length();
+            assert!(behind < 0.3, "ankle {ankle} is {behind} m from the pelvis");
+        }
+        for t in 0..99 {
+            assert!(
+                !(moving(t, 7) && moving(t, 8)),
+                "both feet swing at frame {t}"
+            );
+        }
+        // A swinging foot is lifted off the floor.
+        let floor = before[0][7].z;
+        let highest = after.iter().map(|p| p[7].z).fold(f32::MIN, f32::max);
+        assert!(highest > floor + 0.5 * SWING_LIFT, "swing peak {highest}");
+        let (fs_before, fs_after) = (foot_sliding(&before), foot_sliding(&after));
         assert!(
-            (after[20][7] - after[20][4]).length() - (before[20][7] - before[20][4]).length()
-                < 1e-4
+            fs_after < 0.3 * fs_before,
+            "foot sliding {fs_before} → {fs_after}"
         );
     }
 }
