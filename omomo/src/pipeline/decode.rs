@@ -123,7 +123,8 @@ pub(super) fn motion(
         ),
         _ => rotations,
     };
-    // Standing feet stay where they stand (see `feet`).
+    // Standing feet stay where they stand and step when the body moves on
+    // (see `feet`).
     let rotations = super::feet::plant_feet(&skeleton, &roots, rotations);
     let object = ObjectAnimation {
         name: String::from("object"),
