@@ -88,9 +88,9 @@ pub(super) fn plant_feet(
     );
     let predicted = |t: usize, ankle: usize| (positions[t][ankle], rotations[t][ankle]);
     let on_floor = |p: Vec3| p.z - floor < ANKLE_HEIGHT;
-    // Per leg, the ankle position and foot rotation per frame (None: as
+    // Per frame and leg, the ankle position and foot rotation (None: as
     // predicted).
-    let mut placed: [Vec<Option<(Vec3, Quat)>>; 2] = [vec![None; n], vec![None; n]];
+    let mut placed: Vec<[Option<(Vec3, Quat)>; 2]> = Vec::with_capacity(n);
     let mut feet: [Foot; 2] = std::array::from_fn(|leg| {
         let (p, q) = predicted(0, LEGS[leg].0[2]);
         if on_floor(p) {
@@ -103,6 +103,7 @@ pub(super) fn plant_feet(
         }
     });
     for t in 0..n {
+        let mut frame = [None; 2];
         for leg in 0..2 {
             let ankle = LEGS[leg].0[2];
             let (p, q) = predicted(t, ankle);
@@ -117,12 +118,14 @@ pub(super) fn plant_feet(
                     let lifted = !on_floor(p);
                     let left_behind = (p - a).truncate().length() > STEP_TRIGGER
                         || q.angle_between(rotation) > STEP_TURN;
-                    // Of two feet left behind, the one further behind goes.
+                    // Of two feet left behind, the one further behind goes:
+                    // the left foot, decided first, yields to a right foot
+                    // further behind; the right foot, decided second, may
+                    // go whenever the left did not.
                     let first = match feet[1 - leg] {
-                        Foot::Standing { ankle: b, .. } => {
-                            let other = predicted(t, LEGS[1 - leg].0[2]).0;
+                        Foot::Standing { ankle: b, .. } if leg == 0 => {
+                            let other = predicted(t, LEGS[1].0[2]).0;
                             (p - a).truncate().length() >= (other - b).truncate().length()
-                                || leg == 1
                         }
                         _ => true,
                     };
@@ -167,12 +170,13 @@ pub(super) fn plant_feet(
                     lands_free,
                 },
             };
-            placed[leg][t] = match feet[leg] {
+            frame[leg] = match feet[leg] {
                 Foot::Standing { ankle, rotation } => Some((ankle, rotation)),
                 Foot::Stepping { from, to, k, .. } => Some(swing_at(from, to, k + 1)),
                 Foot::Free => None,
             };
         }
+        placed.push(frame);
     }
     let mut out = rotations;
     for t in 0..n {
@@ -181,7 +185,7 @@ pub(super) fn plant_feet(
             global: out[t],
         };
         for (leg, &(chain, _)) in LEGS.iter().enumerate() {
-            let Some((target, rotation)) = placed[leg][t] else {
+            let Some((target, rotation)) = placed[t][leg] else {
                 continue;
             };
             let knee = positions[t][chain[1]];
