@@ -86,13 +86,14 @@ pub(super) fn plant_feet(
             .map(|p| p[10].z.min(p[11].z))
             .collect::<Vec<_>>(),
     );
-    let predicted = |t: usize, ankle: usize| (positions[t][ankle], rotations[t][ankle]);
+    // Per frame and leg, the predicted ankle position and foot rotation.
+    let predicted_feet: Vec<[(Vec3, Quat); 2]> = (0..n)
+        .map(|t| LEGS.map(|([_, _, ankle], _)| (positions[t][ankle], rotations[t][ankle])))
+        .collect();
+    let predicted = |t: usize, leg: usize| predicted_feet[t][leg];
     let on_floor = |p: Vec3| p.z - floor < ANKLE_HEIGHT;
-    // Per frame and leg, the ankle position and foot rotation (None: as
-    // predicted).
-    let mut placed: Vec<[Option<(Vec3, Quat)>; 2]> = Vec::with_capacity(n);
     let mut feet: [Foot; 2] = std::array::from_fn(|leg| {
-        let (p, q) = predicted(0, LEGS[leg].0[2]);
+        let (p, q) = predicted(0, leg);
         if on_floor(p) {
             Foot::Standing {
                 ankle: p,
@@ -102,11 +103,14 @@ pub(super) fn plant_feet(
             Foot::Free
         }
     });
+    let mut out = rotations;
     for t in 0..n {
-        let mut frame = [None; 2];
+        let mut pose = Pose {
+            root: roots[t],
+            global: out[t],
+        };
         for leg in 0..2 {
-            let ankle = LEGS[leg].0[2];
-            let (p, q) = predicted(t, ankle);
+            let (p, q) = predicted(t, leg);
             let other_stands = matches!(feet[1 - leg], Foot::Standing { .. } | Foot::Free);
             feet[leg] = match feet[leg] {
                 Foot::Free if on_floor(p) => Foot::Standing {
@@ -124,14 +128,14 @@ pub(super) fn plant_feet(
                     // go whenever the left did not.
                     let first = match feet[1 - leg] {
                         Foot::Standing { ankle: b, .. } if leg == 0 => {
-                            let other = predicted(t, LEGS[1].0[2]).0;
+                            let other = predicted(t, 1).0;
                             (p - a).truncate().length() >= (other - b).truncate().length()
                         }
                         _ => true,
                     };
                     if lifted || (left_behind && other_stands && first) {
                         let land = (t + SWING_FRAMES).min(n - 1);
-                        let (mut to, to_rotation) = predicted(land, ankle);
+                        let (mut to, to_rotation) = predicted(land, leg);
                         let lands_free = !on_floor(to);
                         if !lands_free {
                             to += STEP_LEAD * (to - p).with_z(0.0);
@@ -147,51 +151,33 @@ pub(super) fn plant_feet(
                     }
                 }
                 Foot::Stepping {
-                    to, k, lands_free, ..
-                } if k + 1 >= SWING_FRAMES => {
-                    if lands_free {
-                        Foot::Free
-                    } else {
-                        Foot::Standing {
-                            ankle: to.0,
-                            rotation: to.1,
-                        }
-                    }
-                }
-                Foot::Stepping {
                     from,
                     to,
                     k,
                     lands_free,
-                } => Foot::Stepping {
-                    from,
-                    to,
-                    k: k + 1,
-                    lands_free,
+                } => match (k + 1 < SWING_FRAMES, lands_free) {
+                    (true, _) => Foot::Stepping {
+                        from,
+                        to,
+                        k: k + 1,
+                        lands_free,
+                    },
+                    (false, true) => Foot::Free,
+                    (false, false) => Foot::Standing {
+                        ankle: to.0,
+                        rotation: to.1,
+                    },
                 },
             };
-            frame[leg] = match feet[leg] {
-                Foot::Standing { ankle, rotation } => Some((ankle, rotation)),
-                Foot::Stepping { from, to, k, .. } => Some(swing_at(from, to, k + 1)),
-                Foot::Free => None,
+            let (target, rotation) = match feet[leg] {
+                Foot::Standing { ankle, rotation } => (ankle, rotation),
+                Foot::Stepping { from, to, k, .. } => swing_at(from, to, k + 1),
+                Foot::Free => continue,
             };
-        }
-        placed.push(frame);
-    }
-    let mut out = rotations;
-    for t in 0..n {
-        let mut pose = Pose {
-            root: roots[t],
-            global: out[t],
-        };
-        for (leg, &(chain, _)) in LEGS.iter().enumerate() {
-            let Some((target, rotation)) = placed[t][leg] else {
-                continue;
-            };
-            let knee = positions[t][chain[1]];
+            let chain = LEGS[leg].0;
             // The foot's orientation first: IK keeps the end joint's.
             pose.global[chain[2]] = rotation;
-            two_bone_ik(skeleton, &mut pose, chain, target, knee);
+            two_bone_ik(skeleton, &mut pose, chain, target, positions[t][chain[1]]);
         }
         out[t] = pose.global;
     }
