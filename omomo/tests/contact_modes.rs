@@ -408,13 +408,15 @@ fn bad_input_is_an_error() {
 #[test]
 fn a_palm_within_reach_of_a_moving_object_holds_it_on_the_surface() {
     let c = clip();
+    // Palms carried with the box, `x` metres out from the gripped face.
+    let beside_grip = |x: f32| -> Vec<Vec3> {
+        (0..FRAMES)
+            .map(|t| on_box(t, GRIP + Vec3::new(x, 0.0, 0.0)))
+            .collect()
+    };
     // A prediction that stops 12 cm short of the gripped face all along.
-    let short: Vec<Vec3> = (0..FRAMES)
-        .map(|t| on_box(t, GRIP + Vec3::new(0.12, 0.0, 0.0)))
-        .collect();
-    let far: Vec<Vec3> = (0..FRAMES)
-        .map(|t| on_box(t, GRIP + Vec3::new(0.6, 0.0, 0.0)))
-        .collect();
+    let short = beside_grip(0.12);
+    let far = beside_grip(0.6);
     let out = c
         .solver
         .solve(&ContactMode::default(), &c.poses, &far, &short)
@@ -448,9 +450,7 @@ fn a_palm_within_reach_of_a_moving_object_holds_it_on_the_surface() {
     // the box moves.
     assert!(out.contacts.iter().all(|h| !h.left));
     // Both out of reach: someone moves the box, so the nearer palm holds it.
-    let farther: Vec<Vec3> = (0..FRAMES)
-        .map(|t| on_box(t, GRIP + Vec3::new(0.9, 0.0, 0.0)))
-        .collect();
+    let farther = beside_grip(0.9);
     let nearer = c
         .solver
         .solve(&ContactMode::default(), &c.poses, &far, &farther)
