@@ -4,7 +4,8 @@ use glam::{Quat, Vec3};
 use omomo::eval::collision::{ClosedMesh, PENETRATION_M, collision};
 use omomo::eval::metrics::{
     Joints, contact_labels, contact_scores, dbscan_1d, floor_height, foot_sliding,
-    foot_sliding_with_floor, hand_jpe_mm, mpjpe_mm, root_orientation, root_translation_mm,
+    foot_sliding_with_floor, hand_jpe_mm, hand_jpe_where_mm, mpjpe_mm, root_orientation,
+    root_translation_mm,
 };
 
 /// A standing body: joints spread out, feet on the floor, ankles high
@@ -52,6 +53,25 @@ fn hand_jpe_is_the_mean_palm_distance_in_mm() {
         f[23] += Vec3::new(0.0, 0.0, 0.01); // 10 mm
     }
     assert!((hand_jpe_mm(&pred, &gt) - 30.0).abs() < 1e-3);
+}
+
+#[test]
+fn hand_jpe_where_counts_only_the_chosen_frames() {
+    let gt = still(4);
+    let mut pred = gt.clone();
+    for (t, f) in pred.iter_mut().enumerate() {
+        // 20 mm off in the first two frames, 60 mm in the last two.
+        let off = if t < 2 { 0.02 } else { 0.06 };
+        f[22].x += off;
+        f[23].y += off;
+    }
+    let first = [true, true, false, false];
+    let rest: Vec<bool> = first.iter().map(|k| !k).collect();
+    assert!((hand_jpe_where_mm(&pred, &gt, &first) - 20.0).abs() < 1e-3);
+    assert!((hand_jpe_where_mm(&pred, &gt, &rest) - 60.0).abs() < 1e-3);
+    assert!((hand_jpe_mm(&pred, &gt) - 40.0).abs() < 1e-3);
+    // No frame chosen: nothing to average.
+    assert_eq!(hand_jpe_where_mm(&pred, &gt, &[false; 4]), 0.0);
 }
 
 #[test]
