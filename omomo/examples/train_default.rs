@@ -25,8 +25,8 @@ use omomo::train::{ProgressEvent, Stage, TrainConfig, TrainData, TrainProgress, 
 
 type Error = Box<dyn std::error::Error>;
 
-/// The default model's canonical heading: the object's direction of travel.
-const HEADING: CanonHeading = CanonHeading::Travel;
+/// The default model's canonical heading: the object's own axes.
+const HEADING: CanonHeading = CanonHeading::ObjectAxes;
 
 struct Args {
     mocap: PathBuf,

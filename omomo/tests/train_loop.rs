@@ -124,3 +124,62 @@ fn stage1_trains_on_bps_and_mismatched_configs_are_refused() {
     let no_bps = canonical_windows(&seqs, &basis, false, CanonHeading::Travel).unwrap();
     assert!(TrainData::new(Stage::Palms, &no_bps, &[], stats).is_err());
 }
+
+#[test]
+fn a_run_started_from_saved_weights_fine_tunes_them() {
+    let seqs = sequences();
+    let basis = BpsBasis::reference();
+    let windows = canonical_windows(&seqs, &basis, false, CanonHeading::ObjectAxes).unwrap();
+    let stats = joint_stats(&windows).unwrap();
+    let data = TrainData::new(Stage::Body, &windows[..7], &windows[7..], stats).unwrap();
+    let device = Device::flex();
+    let dir = std::env::temp_dir().join(format!("omomo-finetune-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+
+    let mut cfg = config(Stage::Body, 40);
+    cfg.checkpoint_dir = Some(dir.clone());
+    let trained = train_stage(&cfg, &data, &device, &mut |_| {}).unwrap();
+    let weights = dir.join("ema.safetensors");
+    assert!(weights.is_file());
+
+    // Same seed, same batches: only the starting weights differ.
+    let fresh = train_stage(&config(Stage::Body, 5), &data, &device, &mut |_| {}).unwrap();
+    let mut tune = config(Stage::Body, 5);
+    tune.init_weights = Some(weights.clone());
+    let tuned = train_stage(&tune, &data, &device, &mut |_| {}).unwrap();
+    let (fresh_start, tuned_start) = (fresh.history[0].1, tuned.history[0].1);
+    let trained_end = trained.history.last().unwrap().1;
+    assert!(
+        tuned_start < 0.8 * fresh_start,
+        "fine-tuning started at loss {tuned_start}, a fresh run at {fresh_start}"
+    );
+    assert!(
+        tuned_start < 1.5 * trained_end,
+        "fine-tuning started at {tuned_start}, the trained run ended at {trained_end}"
+    );
+    // The step count starts again at 0 (no checkpoint was resumed).
+    assert_eq!(tuned.steps_done, 5);
+
+    // Weights of the other stage's network, or no file, are refused.
+    let palms_windows = canonical_windows(&seqs, &basis, true, CanonHeading::ObjectAxes).unwrap();
+    let palms_data = TrainData::new(
+        Stage::Palms,
+        &palms_windows,
+        &[],
+        joint_stats(&palms_windows).unwrap(),
+    )
+    .unwrap();
+    let mut wrong = config(Stage::Palms, 5);
+    wrong.init_weights = Some(weights);
+    assert!(matches!(
+        train_stage(&wrong, &palms_data, &device, &mut |_| {}),
+        Err(TrainError::Checkpoint { .. })
+    ));
+    let mut missing = config(Stage::Body, 5);
+    missing.init_weights = Some(dir.join("nothing.safetensors"));
+    assert!(matches!(
+        train_stage(&missing, &data, &device, &mut |_| {}),
+        Err(TrainError::Checkpoint { .. })
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+}

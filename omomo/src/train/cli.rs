@@ -82,6 +82,9 @@ pub struct TrainArgs {
     /// bundle (train both stages of one bundle with the same rule; a stage 2
     /// trained with `ObjectAxes` saw every heading and serves either).
     pub heading: CanonHeading,
+    /// Start a run without a checkpoint from these stage weights
+    /// (fine-tuning) instead of a random initialisation.
+    pub init_weights: Option<PathBuf>,
 }
 
 fn read_stats(path: &Path) -> Result<Option<JointStats>, TrainError> {
@@ -253,6 +256,7 @@ pub fn run(
         args.out_dir
             .join(format!("stage{}-checkpoint", args.stage.number())),
     );
+    cfg.init_weights = args.init_weights.clone();
     let outcome = train_stage(&cfg, &data, device, progress)?;
     save_stage(&args.out_dir, args.stage, &cfg.model, &outcome.ema_model)?;
     assemble_bundle(&args.out_dir, &args.bundle_id, args.heading, device)?;

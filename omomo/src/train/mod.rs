@@ -86,6 +86,10 @@ pub struct TrainConfig {
     pub checkpoint_every: usize,
     /// Where checkpoints go; an existing checkpoint there is resumed.
     pub checkpoint_dir: Option<PathBuf>,
+    /// Weights (a stage's `.safetensors`, e.g. from a shipped bundle) that a
+    /// run without a checkpoint starts from instead of a random
+    /// initialisation: fine-tuning. Ignored when a checkpoint is resumed.
+    pub init_weights: Option<PathBuf>,
 }
 
 impl TrainConfig {
@@ -104,6 +108,7 @@ impl TrainConfig {
             val_every: 500,
             checkpoint_every: 2_000,
             checkpoint_dir: None,
+            init_weights: None,
         }
     }
 }

@@ -329,10 +329,13 @@ pub fn train_stage(
     let (mut model, mut optim, mut ema, mut state) = match resumed {
         Some(r) => r,
         None => {
-            let model = cfg.model.init(&ad);
+            let mut model = cfg.model.init(&ad);
             // Parameters initialise lazily: materialise them now, before any
             // other random draw (burn.md §6).
             let _ = super::ema::parameters(&model);
+            if let Some(path) = &cfg.init_weights {
+                model = checkpoint::load_weights(model, path)?;
+            }
             let optim = AdamConfig::new().with_epsilon(1e-8).init();
             (model, optim, Ema::new(cfg.ema), CheckpointState::new(cfg))
         }

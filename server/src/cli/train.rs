@@ -41,11 +41,18 @@ pub struct Args {
     /// Model id written into the bundle.
     #[arg(long, default_value = "omomo-custom")]
     pub id: String,
-    /// Canonical heading of each window: `travel` (the object's direction of
-    /// travel becomes +x; the default model's stage 1) or `object_axes`
-    /// (the object's own x-axis). Train both stages of a bundle with one rule.
-    #[arg(long, default_value = "travel")]
+    /// Canonical heading of each window: `object_axes` (the object's own
+    /// x-axis; the default model's rule) or `travel` (the object's direction
+    /// of travel becomes +x). Train both stages of a bundle with one rule.
+    #[arg(long, default_value = "object_axes")]
     pub heading: String,
+    /// Fine-tune: start from this stage's weights (e.g.
+    /// `models/default/stage1.safetensors`) instead of a random
+    /// initialisation. Copy the bundle's `stats.json` into OUT first so the
+    /// normalisation stays the one the weights were trained with. Ignored
+    /// when OUT already holds a checkpoint (that run is resumed).
+    #[arg(long)]
+    pub init: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -73,6 +80,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         bundle_id: args.id.clone(),
         heading,
+        init_weights: args.init.clone(),
     };
     let device = Device::flex();
     let outcome = omomo::train::cli::run(&train_args, &device, &mut print_progress)
