@@ -451,9 +451,10 @@ impl Context<'_> {
                 // plain sampling.
                 let candidates = self.options.stage1_candidates.max(1);
                 let rows = samples * candidates;
-                let cond1 = self.stage1_condition(&canonical, rows)?; // [S·K, W, 3075]
+                // Every row sees the same object: encode the BPS once.
+                let cond1 = self.stage1_condition(&canonical)?; // [1, W, 3075]
                 progress(report(Stage::Bps, 1, 1));
-                let encoded1 = bundle.stage1.encode_condition(cond1);
+                let encoded1 = bundle.stage1.encode_condition(cond1).repeat_dim(0, rows); // [S·K, W, 259]
                 let inpaint1 = match (inpaint1, candidates) {
                     (Some(i), c) if c > 1 => Some(Inpaint {
                         known: repeat_each(i.known, c),
@@ -630,13 +631,9 @@ impl Context<'_> {
         Ok(out)
     }
 
-    /// The raw stage-1 condition of one window, zero-padded and repeated
-    /// `rows` times: BPS centroid (3) and features (3072) per frame.
-    fn stage1_condition(
-        &self,
-        canonical: &[(Quat, Vec3)],
-        rows: usize,
-    ) -> Result<Tensor<3>, PipelineError> {
+    /// The raw stage-1 condition of one window, zero-padded, as one row:
+    /// BPS centroid (3) and features (3072) per frame.
+    fn stage1_condition(&self, canonical: &[(Quat, Vec3)]) -> Result<Tensor<3>, PipelineError> {
         let model_frames = self.plan.window_len;
         let bps = self.encoder.encode(canonical)?;
         let d_cond = self.bundle.stage1_config.d_cond_raw();
@@ -646,12 +643,7 @@ impl Context<'_> {
             row[..3].copy_from_slice(&bps.centroids[t].to_array());
             row[3..].copy_from_slice(&bps.features[t * bps.feature_dim..(t + 1) * bps.feature_dim]);
         }
-        Ok(repeat_rows(
-            &cond,
-            rows,
-            [model_frames, d_cond],
-            self.device,
-        ))
+        Ok(repeat_rows(&cond, 1, [model_frames, d_cond], self.device))
     }
 
     /// The plan of windows `0..k`, to stitch what is done so far.
