@@ -464,7 +464,12 @@ fn load_weights(
     config: &DenoiserConfig,
     device: &Device,
 ) -> Result<Denoiser, BundleError> {
-    let mut model = config.init(device);
+    load_weights_into(config.init(device), path)
+}
+
+/// Loads a stage's `.safetensors` into `model`; every parameter must be
+/// there and nothing else (also the start of a fine-tuning run).
+pub(crate) fn load_weights_into(mut model: Denoiser, path: &Path) -> Result<Denoiser, BundleError> {
     if !path.is_file() {
         return Err(BundleError::Io {
             path: path.to_path_buf(),

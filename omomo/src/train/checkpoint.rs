@@ -192,24 +192,3 @@ pub fn load(
         },
     )))
 }
-
-/// Loads a stage's weights (`.safetensors`, as [`super::cli::save_stage`]
-/// and bundles write them) into `model`, which must have the same config:
-/// the start of a fine-tuning run. Every parameter must be present.
-pub fn load_weights(mut model: Denoiser, path: &Path) -> Result<Denoiser, TrainError> {
-    if !path.is_file() {
-        return Err(err(path, "initial weights not found"));
-    }
-    let mut store = SafetensorsStore::from_file(path);
-    let result = model.load_from(&mut store).map_err(|e| err(path, e))?;
-    if !result.missing.is_empty() || !result.errors.is_empty() {
-        return Err(err(
-            path,
-            format!(
-                "weights do not fit the stage's network: missing {:?}, errors {:?}",
-                result.missing, result.errors
-            ),
-        ));
-    }
-    Ok(model)
-}

@@ -334,7 +334,12 @@ pub fn train_stage(
             // other random draw (burn.md §6).
             let _ = super::ema::parameters(&model);
             if let Some(path) = &cfg.init_weights {
-                model = checkpoint::load_weights(model, path)?;
+                model = crate::bundle::load_weights_into(model, path).map_err(|e| {
+                    TrainError::Checkpoint {
+                        path: path.clone(),
+                        message: format!("initial weights: {e}"),
+                    }
+                })?;
             }
             let optim = AdamConfig::new().with_epsilon(1e-8).init();
             (model, optim, Ema::new(cfg.ema), CheckpointState::new(cfg))
