@@ -643,7 +643,10 @@ impl Context<'_> {
             row[..3].copy_from_slice(&bps.centroids[t].to_array());
             row[3..].copy_from_slice(&bps.features[t * bps.feature_dim..(t + 1) * bps.feature_dim]);
         }
-        Ok(repeat_rows(&cond, 1, [model_frames, d_cond], self.device))
+        Ok(Tensor::from_data(
+            TensorData::new(cond, [1, model_frames, d_cond]),
+            self.device,
+        ))
     }
 
     /// The plan of windows `0..k`, to stitch what is done so far.
