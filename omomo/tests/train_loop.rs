@@ -8,7 +8,7 @@ use motion_format::synthetic::walk_with_box;
 use omomo::bps::BpsBasis;
 use omomo::canon::CanonHeading;
 use omomo::denoiser::DenoiserConfig;
-use omomo::train::samples::{TrainSequence, canonical_windows, joint_stats};
+use omomo::train::samples::{CanonWindow, TrainSequence, canonical_windows, joint_stats};
 use omomo::train::{Stage, TrainConfig, TrainData, TrainError, train_stage};
 
 fn tiny(stage: Stage) -> DenoiserConfig {
@@ -39,6 +39,22 @@ fn sequences() -> Vec<TrainSequence> {
         .collect()
 }
 
+/// The stage-2 windows of [`sequences`] under `heading`, and training data
+/// with the last two as validation.
+fn body_data(heading: CanonHeading) -> (Vec<CanonWindow>, TrainData) {
+    let windows = canonical_windows(&sequences(), &BpsBasis::reference(), false, heading).unwrap();
+    let stats = joint_stats(&windows).unwrap();
+    let data = TrainData::new(Stage::Body, &windows[..7], &windows[7..], stats).unwrap();
+    (windows, data)
+}
+
+/// An empty scratch folder for this test process.
+fn scratch_dir(tag: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("omomo-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
 fn config(stage: Stage, steps: usize) -> TrainConfig {
     let mut cfg = TrainConfig::reference(stage, tiny(stage));
     cfg.batch_size = 4;
@@ -55,13 +71,10 @@ fn config(stage: Stage, steps: usize) -> TrainConfig {
 fn stage2_loss_falls_and_a_checkpoint_resumes() {
     let seqs = sequences();
     let basis = BpsBasis::reference();
-    let windows = canonical_windows(&seqs, &basis, false, CanonHeading::Travel).unwrap();
+    let (windows, data) = body_data(CanonHeading::Travel);
     assert_eq!(windows.len(), 3 + 3 + 3); // 150, 170, 190 frames at stride 60
-    let stats = joint_stats(&windows).unwrap();
-    let data = TrainData::new(Stage::Body, &windows[..7], &windows[7..], stats).unwrap();
     let device = Device::flex();
-    let dir = std::env::temp_dir().join(format!("omomo-train-test-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = scratch_dir("train-test");
 
     let mut cfg = config(Stage::Body, 30);
     cfg.checkpoint_dir = Some(dir.clone());
@@ -129,12 +142,9 @@ fn stage1_trains_on_bps_and_mismatched_configs_are_refused() {
 fn a_run_started_from_saved_weights_fine_tunes_them() {
     let seqs = sequences();
     let basis = BpsBasis::reference();
-    let windows = canonical_windows(&seqs, &basis, false, CanonHeading::ObjectAxes).unwrap();
-    let stats = joint_stats(&windows).unwrap();
-    let data = TrainData::new(Stage::Body, &windows[..7], &windows[7..], stats).unwrap();
+    let (_, data) = body_data(CanonHeading::ObjectAxes);
     let device = Device::flex();
-    let dir = std::env::temp_dir().join(format!("omomo-finetune-test-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = scratch_dir("finetune-test");
 
     let mut cfg = config(Stage::Body, 40);
     cfg.checkpoint_dir = Some(dir.clone());
