@@ -59,6 +59,14 @@ pub const TRAVEL_HOLD_M: f32 = 0.2;
 
 /// Frames over which [`HysteresisConfig::clearance`] pushes ease in and out.
 const CLEARANCE_EASE: usize = 6;
+/// Frames over which [`HysteresisConfig::free_stance`] fades out towards a
+/// hold, so the palm reaches for the object instead of jumping to it.
+pub const FREE_STANCE_EASE: usize = 24;
+/// Where a free palm hangs, in the frame of a person facing +x standing at
+/// the origin: forward, to its side, height (metres).
+const HANGING_PALM: Vec3 = Vec3::new(0.05, 0.2, 0.8);
+/// How far behind the object's outline the person stands, metres.
+const STANCE_GAP: f32 = 0.3;
 /// Step and most steps of the clearance push along its ray, metres.
 const CLEARANCE_STEP: f32 = 0.01;
 const CLEARANCE_MAX_STEPS: usize = 150;
@@ -171,6 +179,13 @@ pub struct HysteresisConfig {
     /// the object's centre, so a hand that hovers on the surface without
     /// holding it does not look (or count) as touching.
     pub clearance: f32,
+    /// How far (0 = not at all, 1 = entirely) a palm that holds nothing is
+    /// moved towards where it would hang at the side of a person standing
+    /// behind the object relative to its travel (the rule the no-learning
+    /// animator stands by; [`FREE_STANCE_EASE`] frames of ease next to each
+    /// hold). Only where the object travels at least [`TRAVEL_HOLD_M`] in
+    /// the window: otherwise nothing says which side the person is on.
+    pub free_stance: f32,
 }
 
 impl Default for HysteresisConfig {
@@ -192,6 +207,7 @@ impl Default for HysteresisConfig {
             static_contacts: false,
             travel_hold: true,
             clearance: 0.08,
+            free_stance: 0.5,
         }
     }
 }
@@ -214,6 +230,8 @@ impl HysteresisConfig {
             "moving_speed and moving_turn_rate must be positive numbers"
         } else if !(self.frame_rate.is_finite() && self.frame_rate > 0.0) {
             "frame_rate must be a positive number"
+        } else if !(0.0..=1.0).contains(&self.free_stance) {
+            "free_stance must be between 0 and 1"
         } else {
             return Ok(());
         };
@@ -284,6 +302,8 @@ pub struct ContactSolver {
     vertices: Vec<Vec3>,
     /// Vertex centroid, object frame.
     centre: Vec3,
+    /// Largest horizontal distance of a vertex from `centre` (≤ 0.6 m).
+    radius: f32,
     tree: NearestTree,
 }
 
@@ -325,8 +345,15 @@ impl ContactSolver {
                 vertex: v.to_array(),
             });
         }
+        let centre = rest_vertices.iter().copied().sum::<Vec3>() / rest_vertices.len() as f32;
+        let radius = rest_vertices
+            .iter()
+            .map(|v| (*v - centre).truncate().length())
+            .fold(0.0_f32, f32::max)
+            .min(0.6);
         Ok(Self {
-            centre: rest_vertices.iter().copied().sum::<Vec3>() / rest_vertices.len() as f32,
+            centre,
+            radius,
             vertices: rest_vertices.to_vec(),
             tree: NearestTree::new(rest_vertices),
         })
@@ -356,6 +383,49 @@ impl ContactSolver {
         let left = glam::Vec2::new(-forward.y, forward.x);
         let neutral = (a.truncate() - 0.1 * forward + 0.2 * side * left).extend(1.0);
         Some(first.object_point(neutral))
+    }
+
+    /// [`HysteresisConfig::free_stance`]'s palms per frame (left, right;
+    /// world): a person `radius + STANCE_GAP` behind the object's centre
+    /// relative to its horizontal travel (the latest travel over ±5 frames,
+    /// before the first the first; heading smoothed over ±10 frames), arms
+    /// hanging. `None` when the centre never travels 0.1 m in 10 frames.
+    fn stance_palms(&self, poses: &[Rigid]) -> Option<Vec<[Vec3; 2]>> {
+        use glam::Vec2;
+        let n = poses.len();
+        let centres: Vec<Vec2> = poses
+            .iter()
+            .map(|p| p.world_point(self.centre).truncate())
+            .collect();
+        let planar = box_mean(&centres, 7);
+        let first = (0..n.saturating_sub(1))
+            .map(|t| planar[(t + 10).min(n - 1)] - planar[t])
+            .find(|d| d.length() > 0.1)?
+            .normalize();
+        let mut current = first;
+        let headings: Vec<Vec2> = (0..n)
+            .map(|t| {
+                let d = planar[(t + 5).min(n - 1)] - planar[t.saturating_sub(5)];
+                if d.length() > 0.1 {
+                    current = d.normalize();
+                }
+                current
+            })
+            .collect();
+        let headings = box_mean(&headings, 10);
+        Some(
+            (0..n)
+                .map(|t| {
+                    let forward = headings[t].try_normalize().unwrap_or(first);
+                    let left = Vec2::new(-forward.y, forward.x);
+                    let root = planar[t] - forward * (self.radius + STANCE_GAP);
+                    [1.0_f32, -1.0].map(|side| {
+                        let p = root + forward * HANGING_PALM.x + left * (side * HANGING_PALM.y);
+                        p.extend(HANGING_PALM.z)
+                    })
+                })
+                .collect(),
+        )
     }
 
     /// Distance of a world point to the nearest vertex of the posed mesh.
@@ -501,6 +571,12 @@ impl ContactSolver {
             ContactMode::Hysteresis(config) => object_moving(config, &poses, self.centre),
             _ => Vec::new(),
         };
+        let stance = match mode {
+            ContactMode::Hysteresis(config) if config.free_stance > 0.0 => {
+                self.stance_palms(&poses)
+            }
+            _ => None,
+        };
         // Per frame, whether this palm is the nearer one (ties: the left).
         let left_nearer: Vec<bool> = left_distance
             .iter()
@@ -532,6 +608,14 @@ impl ContactSolver {
                     .collect();
                 let snap = config.snap_to_surface.then_some(self);
                 let spans = hysteresis_spans(config, &effective);
+                let stanced;
+                let palms = match &stance {
+                    Some(stance) if config.free_stance > 0.0 => {
+                        stanced = toward_stance(config.free_stance, palms, stance, &spans, side);
+                        &stanced[..]
+                    }
+                    _ => palms,
+                };
                 if config.clearance > 0.0 {
                     let mut labels = vec![false; palms.len()];
                     for &(start, end) in &spans {
@@ -735,6 +819,49 @@ fn hysteresis_hand(
         }
     }
     (out, labels)
+}
+
+/// Each point's mean with its neighbours within `half` frames.
+fn box_mean(values: &[glam::Vec2], half: usize) -> Vec<glam::Vec2> {
+    (0..values.len())
+        .map(|i| {
+            let lo = i.saturating_sub(half);
+            let hi = (i + half + 1).min(values.len());
+            values[lo..hi].iter().copied().sum::<glam::Vec2>() / (hi - lo) as f32
+        })
+        .collect()
+}
+
+/// `palms` moved by `weight` towards the stance palms of hand `side` (+1
+/// left) outside the contact `spans`, fading to nothing over
+/// [`FREE_STANCE_EASE`] frames before and after each span.
+fn toward_stance(
+    weight: f32,
+    palms: &[Vec3],
+    stance: &[[Vec3; 2]],
+    spans: &[(usize, usize)],
+    side: f32,
+) -> Vec<Vec3> {
+    let hand = usize::from(side < 0.0);
+    (0..palms.len())
+        .map(|t| {
+            let to_span = spans
+                .iter()
+                .map(|&(start, end)| {
+                    if t < start {
+                        start - t
+                    } else if t >= end {
+                        t + 1 - end
+                    } else {
+                        0
+                    }
+                })
+                .min()
+                .unwrap_or(usize::MAX);
+            let fade = smoothstep((to_span as f32 / (FREE_STANCE_EASE + 1) as f32).min(1.0));
+            palms[t].lerp(stance[t][hand], weight * fade)
+        })
+        .collect()
 }
 
 fn smoothstep(x: f32) -> f32 {

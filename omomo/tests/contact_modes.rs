@@ -130,6 +130,15 @@ fn clip() -> Clip {
     }
 }
 
+/// The default hysteresis mode without the free-palm stance prior: the
+/// tests of the hold rules check that a free palm follows the prediction.
+fn without_stance() -> ContactMode {
+    ContactMode::Hysteresis(HysteresisConfig {
+        free_stance: 0.0,
+        ..HysteresisConfig::default()
+    })
+}
+
 fn f1(pred: &[bool], gt: &[bool]) -> f32 {
     let tp = pred.iter().zip(gt).filter(|(p, g)| **p && **g).count() as f32;
     let fp = pred.iter().zip(gt).filter(|(p, g)| **p && !**g).count() as f32;
@@ -182,7 +191,7 @@ fn reference_mode_never_releases() {
         .expect("reference");
     let hysteresis = c
         .solver
-        .solve(&ContactMode::default(), &c.poses, &c.left, &c.right)
+        .solve(&without_stance(), &c.poses, &c.left, &c.right)
         .expect("hysteresis");
     let ref_labels: Vec<bool> = reference.contacts.iter().map(|h| h.right).collect();
     let first = ref_labels
@@ -223,7 +232,7 @@ fn hysteresis_output_has_no_jumps_at_onset_or_release() {
     let c = clip();
     let out = c
         .solver
-        .solve(&ContactMode::default(), &c.poses, &c.left, &c.right)
+        .solve(&without_stance(), &c.poses, &c.left, &c.right)
         .expect("solve");
     let labels: Vec<bool> = out.contacts.iter().map(|h| h.right).collect();
     let correction = |t: usize| out.right[t] - c.right[t];
@@ -419,7 +428,7 @@ fn a_palm_within_reach_of_a_moving_object_holds_it_on_the_surface() {
     let far = beside_grip(0.6);
     let out = c
         .solver
-        .solve(&ContactMode::default(), &c.poses, &far, &short)
+        .solve(&without_stance(), &c.poses, &far, &short)
         .expect("solve");
     let moving = |t: usize| c.poses[t.saturating_sub(1)] != c.poses[(t + 1).min(FRAMES - 1)];
     // Held while the box is carried, free while it rests.
@@ -569,4 +578,100 @@ fn a_hand_hovering_at_a_resting_object_is_pushed_clear() {
         .solve(&holding, &poses, &left, &right)
         .expect("solve");
     assert!(held.contacts[70..170].iter().all(|h| h.right));
+}
+
+#[test]
+fn a_free_palm_hangs_at_the_side_of_a_person_behind_the_travelling_object() {
+    let c = clip();
+    let stance = |w: f32| {
+        ContactMode::Hysteresis(HysteresisConfig {
+            free_stance: w,
+            ..HysteresisConfig::default()
+        })
+    };
+    let plain = c
+        .solver
+        .solve(&stance(0.0), &c.poses, &c.left, &c.right)
+        .expect("solve");
+    let out = c
+        .solver
+        .solve(&stance(1.0), &c.poses, &c.left, &c.right)
+        .expect("solve");
+    assert_eq!(out.contacts, plain.contacts, "holds are decided as before");
+    // Before the first carry the box rests at (1, 0, 0.15); it will travel
+    // towards (1.8, 0.5). The person stands behind it on that line, the box's
+    // horizontal radius (its half diagonal, 0.25 m) plus 0.3 m from its
+    // centre, palms hanging 0.8 m up, 0.2 m to each side, 5 cm forward.
+    let centre = Vec3::new(1.0, 0.0, 0.15);
+    let forward = (Vec3::new(1.8, 0.5, 0.15) - centre).normalize();
+    let left_of = Vec3::new(-forward.y, forward.x, 0.0);
+    let root = centre - forward * 0.55;
+    let hanging = |side: f32| {
+        let p = root + forward * 0.05 + left_of * (0.2 * side);
+        Vec3::new(p.x, p.y, 0.8)
+    };
+    for t in [0, 10, 25] {
+        assert!(
+            out.left[t].distance(hanging(1.0)) < 0.02,
+            "frame {t}: left palm at {} not {}",
+            out.left[t],
+            hanging(1.0)
+        );
+        assert!(
+            out.right[t].distance(hanging(-1.0)) < 0.02,
+            "frame {t}: right palm at {} not {}",
+            out.right[t],
+            hanging(-1.0)
+        );
+    }
+    // The left palm never holds, so it follows the person the whole clip: it
+    // is never nearer the box than the stance puts it.
+    assert!(out.contacts.iter().all(|h| !h.left));
+    assert!(out.left_distance.iter().all(|d| d.is_finite()));
+    // While the right palm holds the box nothing changes, and it reaches for
+    // the box from the stance without a jump.
+    for t in 60..110 {
+        assert_eq!(out.right[t], plain.right[t], "frame {t}");
+    }
+    for t in 1..FRAMES {
+        let step = out.right[t].distance(out.right[t - 1]);
+        assert!(step < 0.08, "frame {t}: the right palm jumps {step} m");
+    }
+    // Halfway leaves the palm halfway.
+    let half = c
+        .solver
+        .solve(&stance(0.5), &c.poses, &c.left, &c.right)
+        .expect("solve");
+    let mid = plain.left[0].lerp(hanging(1.0), 0.5);
+    assert!(
+        half.left[0].distance(mid) < 0.02,
+        "{} vs {mid}",
+        half.left[0]
+    );
+
+    // A box that only turns where it stands says nothing about where the
+    // person is: the palms are left alone.
+    let turning: Vec<(Quat, Vec3)> = (0..FRAMES)
+        .map(|t| {
+            (
+                Quat::from_rotation_z(0.02 * t as f32),
+                Vec3::new(1.0, 0.0, 0.15),
+            )
+        })
+        .collect();
+    let a = c
+        .solver
+        .solve(&stance(1.0), &turning, &c.left, &c.right)
+        .expect("solve");
+    let b = c
+        .solver
+        .solve(&stance(0.0), &turning, &c.left, &c.right)
+        .expect("solve");
+    assert_eq!((a.left, a.right), (b.left, b.right));
+
+    let err = c
+        .solver
+        .solve(&stance(1.5), &c.poses, &c.left, &c.right)
+        .unwrap_err();
+    assert!(matches!(err, ContactError::InvalidConfig { .. }), "{err}");
 }

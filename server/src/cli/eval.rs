@@ -69,6 +69,14 @@ pub struct Args {
     /// `hold-cost` (the most plausible hold) (default: the bundle's).
     #[arg(long)]
     pub pick: Option<String>,
+    /// How far free palms move towards a person standing behind the
+    /// object's travel, 0–1 (default: the contact solver's).
+    #[arg(long)]
+    pub free_stance: Option<f32>,
+    /// Frames before and after the object's motion in which it still
+    /// counts as held (default: the contact solver's).
+    #[arg(long)]
+    pub grip_margin: Option<usize>,
     /// Write the report as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -115,6 +123,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(name) => Stage1Pick::from_name(name)
             .with_context(|| format!("unknown --pick `{name}`: use mean or hold-cost"))?,
     };
+    let model_contact = match ContactMode::default() {
+        ContactMode::Hysteresis(config) => {
+            ContactMode::Hysteresis(omomo::contact::HysteresisConfig {
+                free_stance: args.free_stance.unwrap_or(config.free_stance),
+                moving_margin_frames: args.grip_margin.unwrap_or(config.moving_margin_frames),
+                ..config
+            })
+        }
+        mode => mode,
+    };
     let options = |contact_mode| SynthesisOptions {
         sampler,
         contact_mode,
@@ -146,7 +164,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "default model",
             &bundle,
             &device,
-            options(ContactMode::default()),
+            options(model_contact),
             args.samples,
         );
         let mut no_contact = PipelineMethod::new(
