@@ -41,7 +41,13 @@
 //!   `max_blend_step` per frame; the palm thus never jumps, and outside the
 //!   blends it follows the prediction exactly, except that a palm which
 //!   holds nothing is pushed out to `clearance` from the object (eased over
-//!   a few frames), so a hand is near the surface exactly when it holds it.
+//!   a few frames), so a hand is near the surface exactly when it holds it,
+//!   and, where the object travels, moved by `free_stance` towards where it
+//!   would hang at the side of a person standing behind the object relative
+//!   to its travel. Nothing in a pose log says where the person is while
+//!   they hold nothing; stage 1 trained on a few object families guesses
+//!   poorly on others; on the validation split, halfway between its guess
+//!   and the stance erred least (see the model card).
 //! - [`ContactMode::Off`] leaves the palms alone; labels are the plain
 //!   per-frame test `distance < 3 cm`.
 
