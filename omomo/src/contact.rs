@@ -189,8 +189,9 @@ pub struct HysteresisConfig {
     /// moved towards where it would hang at the side of a person standing
     /// behind the object relative to its travel (the rule the no-learning
     /// animator stands by; [`FREE_STANCE_EASE`] frames of ease next to each
-    /// hold). Only where the object travels at least [`TRAVEL_HOLD_M`] in
-    /// the window: otherwise nothing says which side the person is on.
+    /// hold). Only where the object's centre travels somewhere in the
+    /// window (0.1 m within 10 frames, after a ±7-frame smoothing):
+    /// otherwise nothing says which side the person is on.
     pub free_stance: f32,
 }
 
