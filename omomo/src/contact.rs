@@ -394,9 +394,8 @@ impl ContactSolver {
 
     /// [`HysteresisConfig::free_stance`]'s palms per frame (left, right;
     /// world): a person `radius + STANCE_GAP` behind the object's centre
-    /// relative to its horizontal travel (the latest travel over ±5 frames,
-    /// before the first the first; heading smoothed over ±10 frames), arms
-    /// hanging. `None` when the centre never travels 0.1 m in 10 frames.
+    /// (smoothed over ±7 frames) facing along [`travel_headings`], arms
+    /// hanging. `None` when the centre never travels.
     fn stance_palms(&self, poses: &[Rigid]) -> Option<Vec<[Vec3; 2]>> {
         use glam::Vec2;
         let n = poses.len();
@@ -405,21 +404,8 @@ impl ContactSolver {
             .map(|p| p.world_point(self.centre).truncate())
             .collect();
         let planar = box_mean(&centres, 7);
-        let first = (0..n.saturating_sub(1))
-            .map(|t| planar[(t + 10).min(n - 1)] - planar[t])
-            .find(|d| d.length() > 0.1)?
-            .normalize();
-        let mut current = first;
-        let headings: Vec<Vec2> = (0..n)
-            .map(|t| {
-                let d = planar[(t + 5).min(n - 1)] - planar[t.saturating_sub(5)];
-                if d.length() > 0.1 {
-                    current = d.normalize();
-                }
-                current
-            })
-            .collect();
-        let headings = box_mean(&headings, 10);
+        let (first, headings) = travel_headings(&planar);
+        let first = first?;
         Some(
             (0..n)
                 .map(|t| {
@@ -617,7 +603,7 @@ impl ContactSolver {
                 let spans = hysteresis_spans(config, &effective);
                 let stanced;
                 let palms = match &stance {
-                    Some(stance) if config.free_stance > 0.0 => {
+                    Some(stance) => {
                         stanced = toward_stance(config.free_stance, palms, stance, &spans, side);
                         &stanced[..]
                     }
@@ -829,7 +815,7 @@ fn hysteresis_hand(
 }
 
 /// Each point's mean with its neighbours within `half` frames.
-fn box_mean(values: &[glam::Vec2], half: usize) -> Vec<glam::Vec2> {
+pub(crate) fn box_mean(values: &[glam::Vec2], half: usize) -> Vec<glam::Vec2> {
     (0..values.len())
         .map(|i| {
             let lo = i.saturating_sub(half);
@@ -837,6 +823,33 @@ fn box_mean(values: &[glam::Vec2], half: usize) -> Vec<glam::Vec2> {
             values[lo..hi].iter().copied().sum::<glam::Vec2>() / (hi - lo) as f32
         })
         .collect()
+}
+
+/// The heading of a person who walks along with an object whose smoothed
+/// horizontal centre track is `planar`: its latest travel over ±5 frames
+/// (of at least 0.1 m), before the first travel the first one (0.1 m within
+/// 10 frames), smoothed over ±10 frames (not normalised). Also that first
+/// travel, `None` when there is none, in which case the heading is +x.
+/// Shared by the free-palm stance and the no-learning animator.
+pub(crate) fn travel_headings(planar: &[glam::Vec2]) -> (Option<glam::Vec2>, Vec<glam::Vec2>) {
+    let n = planar.len();
+    let first = (0..n.saturating_sub(1))
+        .map(|t| planar[(t + 10).min(n - 1)] - planar[t])
+        .find(|d| d.length() > 0.1)
+        .and_then(|d| d.try_normalize());
+    let mut current = first.unwrap_or(glam::Vec2::X);
+    let headings: Vec<glam::Vec2> = (0..n)
+        .map(|t| {
+            let d = planar[(t + 5).min(n - 1)] - planar[t.saturating_sub(5)];
+            if d.length() > 0.1
+                && let Some(u) = d.try_normalize()
+            {
+                current = u;
+            }
+            current
+        })
+        .collect();
+    (first, box_mean(&headings, 10))
 }
 
 /// `palms` moved by `weight` towards the stance palms of hand `side` (+1

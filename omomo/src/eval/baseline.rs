@@ -8,21 +8,12 @@ use capture_format::ObjectMesh;
 use glam::{Quat, Vec2, Vec3};
 use motion_format::{HumanMotion, Skeleton};
 
+use crate::contact::{box_mean, travel_headings};
 use crate::data::DataError;
 use crate::data::animate::animate;
 use crate::data::gait::MotionDatabase;
 use crate::data::objects::Grasp;
 use crate::data::plan::{FrameGoal, HandGoal, Rigid};
-
-fn smooth2(values: &[Vec2], half: usize) -> Vec<Vec2> {
-    (0..values.len())
-        .map(|i| {
-            let lo = i.saturating_sub(half);
-            let hi = (i + half + 1).min(values.len());
-            values[lo..hi].iter().copied().sum::<Vec2>() / (hi - lo) as f32
-        })
-        .collect()
-}
 
 /// Frames within `half` of a `true` frame become `true`.
 fn dilate(flags: &[bool], half: usize) -> Vec<bool> {
@@ -55,7 +46,7 @@ pub fn baseline_motion(
         .fold(0.0_f32, f32::max)
         .min(0.6);
     let centroids: Vec<Vec3> = poses.iter().map(|(q, t)| *q * rest_centroid + *t).collect();
-    let planar: Vec<Vec2> = smooth2(
+    let planar: Vec<Vec2> = box_mean(
         &centroids.iter().map(|c| c.truncate()).collect::<Vec<_>>(),
         7,
     );
@@ -71,23 +62,7 @@ pub fn baseline_motion(
     let holding = dilate(&moving, (0.3 * fps) as usize);
     // Facing: direction of travel while the object moves horizontally, else
     // keep the previous facing; initially towards the first travel.
-    let mut dir = Vec::with_capacity(n);
-    let first_travel = (0..n.saturating_sub(1))
-        .map(|t| planar[(t + 10).min(n - 1)] - planar[t])
-        .find(|d| d.length() > 0.1)
-        .and_then(|d| d.try_normalize())
-        .unwrap_or(Vec2::X);
-    let mut current = first_travel;
-    for t in 0..n {
-        let d = planar[(t + 5).min(n - 1)] - planar[t.saturating_sub(5)];
-        if d.length() > 0.1
-            && let Some(u) = d.try_normalize()
-        {
-            current = u;
-        }
-        dir.push(current);
-    }
-    let dir = smooth2(&dir, 10);
+    let (_, dir) = travel_headings(&planar);
     let stand = radius + 0.3;
     let goals_root: Vec<(Vec2, f32)> = (0..n)
         .map(|t| {

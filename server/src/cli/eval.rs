@@ -10,7 +10,7 @@ use std::time::Instant;
 use anyhow::Context;
 use burn::prelude::Device;
 use omomo::bundle::ModelBundle;
-use omomo::contact::ContactMode;
+use omomo::contact::{ContactMode, HysteresisConfig};
 use omomo::data::store::load_dataset;
 use omomo::data::{Generator, Split};
 use omomo::eval::{Baseline, GroundTruth, Method, PipelineMethod, eval_windows, evaluate, table};
@@ -123,16 +123,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(name) => Stage1Pick::from_name(name)
             .with_context(|| format!("unknown --pick `{name}`: use mean or hold-cost"))?,
     };
-    let model_contact = match ContactMode::default() {
-        ContactMode::Hysteresis(config) => {
-            ContactMode::Hysteresis(omomo::contact::HysteresisConfig {
-                free_stance: args.free_stance.unwrap_or(config.free_stance),
-                moving_margin_frames: args.grip_margin.unwrap_or(config.moving_margin_frames),
-                ..config
-            })
-        }
-        mode => mode,
-    };
+    let defaults = HysteresisConfig::default();
+    let model_contact = ContactMode::Hysteresis(HysteresisConfig {
+        free_stance: args.free_stance.unwrap_or(defaults.free_stance),
+        moving_margin_frames: args.grip_margin.unwrap_or(defaults.moving_margin_frames),
+        ..defaults
+    });
     let options = |contact_mode| SynthesisOptions {
         sampler,
         contact_mode,
