@@ -174,6 +174,7 @@ fn datasets_cover_the_requested_kinds_and_bodies() {
         seed: 3,
         kinds: vec![ObjectKind::TrashCan, ObjectKind::Monitor, ObjectKind::Mop],
         height_range: (1.55, 1.95),
+        augment_sequences: 0,
     };
     let seqs = g.dataset(&cfg).unwrap();
     assert!(seqs.len() >= 10);
@@ -192,6 +193,53 @@ fn datasets_cover_the_requested_kinds_and_bodies() {
             ..cfg
         })
         .is_err()
+    );
+}
+
+#[test]
+fn augmentation_shapes_come_after_the_dataset_and_only_train() {
+    let Some(g) = generator() else { return };
+    let cfg = GeneratorConfig {
+        sequences: 4,
+        seed: 5,
+        kinds: vec![ObjectKind::Chair, ObjectKind::TrashCan],
+        height_range: (1.6, 1.8),
+        augment_sequences: 0,
+    };
+    let plain = g.dataset(&cfg).unwrap();
+    let augmented = g
+        .dataset(&GeneratorConfig {
+            augment_sequences: 6,
+            ..cfg.clone()
+        })
+        .unwrap();
+    // The first sequences are the plain dataset, unchanged.
+    assert_eq!(plain.len(), 4);
+    for (a, b) in plain.iter().zip(&augmented) {
+        assert_eq!(a.spec, b.spec);
+        assert_eq!(a.motion, b.motion);
+    }
+    let extra = &augmented[plain.len()..];
+    assert!(
+        extra.len() >= 5,
+        "only {} augmentation draws were feasible",
+        extra.len()
+    );
+    let splits = omomo::data::SplitConfig::default();
+    for s in extra {
+        assert_eq!(s.spec.kind, ObjectKind::Assembly);
+        assert_eq!(
+            splits.split_of(s.spec.seed, s.spec.kind),
+            omomo::data::Split::Train
+        );
+        // The person really moves it: some frames hold it.
+        assert!(s.motion.contacts.iter().any(|c| c.left || c.right));
+    }
+    // Random shapes: no two draws alike.
+    let heights: Vec<f32> = extra.iter().map(|s| s.object.height).collect();
+    assert!(
+        heights.windows(2).all(|w| (w[0] - w[1]).abs() > 1e-4),
+        "{heights:?}"
     );
 }
 

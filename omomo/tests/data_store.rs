@@ -25,6 +25,7 @@ fn a_saved_dataset_loads_back_with_its_splits() {
         seed: 11,
         kinds: vec![ObjectKind::Chair, ObjectKind::Suitcase],
         height_range: (1.6, 1.8),
+        augment_sequences: 0,
     };
     let sequences = generator.dataset(&config).unwrap();
     let dir = scratch("store");

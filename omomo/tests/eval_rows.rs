@@ -20,6 +20,7 @@ fn ground_truth_scores_zero_and_the_baseline_does_not() {
             seed: 21,
             kinds: vec![ObjectKind::Suitcase, ObjectKind::Lamp],
             height_range: (1.6, 1.8),
+            augment_sequences: 0,
         })
         .unwrap();
     let dir = std::env::temp_dir().join(format!("omomo-eval-test-{}", std::process::id()));

@@ -42,6 +42,7 @@ fn a_long_capture_is_one_seamless_motion() {
             seed: 77,
             kinds: vec![ObjectKind::ALL[0]],
             height_range: (1.6, 1.8),
+            augment_sequences: 0,
         })
         .unwrap();
     let seq = seqs
@@ -141,6 +142,7 @@ fn given_palms_replace_stage_one_and_the_arms_reach_them() {
             seed: 5,
             kinds: vec![ObjectKind::ALL[0]],
             height_range: (1.7, 1.7),
+            augment_sequences: 0,
         })
         .unwrap()
         .remove(0);
@@ -216,6 +218,7 @@ fn box_sequence(mocap: &Path) -> InteractionSequence {
             seed: 9,
             kinds: vec![ObjectKind::ALL[0]],
             height_range: (1.7, 1.7),
+            augment_sequences: 0,
         })
         .unwrap()
         .remove(0)

@@ -219,20 +219,36 @@ impl Generator {
 
     /// Generates `config.sequences` sequences (skipping infeasible draws,
     /// retrying with another verb up to four times).
+    ///
+    /// Then `config.augment_sequences` more of the augmentation families
+    /// ([`ObjectKind::AUGMENT`], in turn, each verb in turn, up to 16 shapes
+    /// drawn until one suits it), numbered after the others: the first
+    /// `config.sequences` are the same with or without them.
     pub fn dataset(&self, config: &GeneratorConfig) -> Result<Vec<InteractionSequence>, DataError> {
         config.validate()?;
-        let mut out = Vec::with_capacity(config.sequences);
-        for i in 0..config.sequences {
+        let total = config.sequences + config.augment_sequences;
+        let mut out = Vec::with_capacity(total);
+        for i in 0..total {
             let mut rng = Pcg32::new(config.seed, i as u64);
-            let kind = config.kinds[i % config.kinds.len()];
+            let kind = match i.checked_sub(config.sequences) {
+                None => config.kinds[i % config.kinds.len()],
+                Some(j) => ObjectKind::AUGMENT[j % ObjectKind::AUGMENT.len()],
+            };
             let height = rng.range(config.height_range.0, config.height_range.1);
             let probe = generate_object(kind, &mut Pcg32::new(0, 0));
             let verbs: Vec<Verb> = Verb::ALL
                 .into_iter()
                 .filter(|v| v.applies_to(&probe))
                 .collect();
-            for attempt in 0..5_u64 {
-                let verb = verbs[rng.index(verbs.len())];
+            // Augmentation covers the verbs evenly (the families' own mix
+            // is uneven: few drags and overhead lifts), redrawing the shape
+            // until one suits the verb.
+            let augment_verb = i
+                .checked_sub(config.sequences)
+                .map(|j| Verb::ALL[j % Verb::ALL.len()]);
+            let attempts = if augment_verb.is_some() { 16 } else { 5 };
+            for attempt in 0..attempts {
+                let verb = augment_verb.unwrap_or_else(|| verbs[rng.index(verbs.len())]);
                 let spec = SequenceSpec {
                     seed: config
                         .seed
@@ -263,6 +279,9 @@ pub struct GeneratorConfig {
     pub kinds: Vec<ObjectKind>,
     /// Range of statures, metres.
     pub height_range: (f32, f32),
+    /// Extra training-only sequences of the augmentation families
+    /// ([`ObjectKind::AUGMENT`]), after the `sequences`.
+    pub augment_sequences: usize,
 }
 
 impl Default for GeneratorConfig {
@@ -272,6 +291,7 @@ impl Default for GeneratorConfig {
             seed: 1,
             kinds: ObjectKind::ALL.to_vec(),
             height_range: (1.55, 1.95),
+            augment_sequences: 0,
         }
     }
 }

@@ -1,7 +1,9 @@
 //! Parametric household objects: the shape families of the OMOMO capture
 //! set (boxes, chairs, tables, stools, a mop, a floor lamp, a suitcase, a
 //! trash can, a monitor), each with randomised dimensions, a closed
-//! [`ObjectMesh`] and the grasp points a person would use.
+//! [`ObjectMesh`] and the grasp points a person would use; plus one
+//! training-only family of random primitive stacks ([`ObjectKind::Assembly`],
+//! [`ObjectKind::AUGMENT`]) that is no household object at all.
 //!
 //! Object frame: metres, z up, origin at the centre of the footprint on the
 //! floor (the object rests on z = 0). A person interacting with the object
@@ -36,6 +38,14 @@ pub enum ObjectKind {
     TrashCan,
     /// A desktop monitor on a stand.
     Monitor,
+    /// Training-only shape augmentation: a random stack of primitives (a box
+    /// or a tapered cylinder, on legs or not, with or without a pole and a
+    /// cap on top) whose outline says nothing about which side the person
+    /// works from. Families seen in training carry that cue in their shape
+    /// (a chair's backrest, a monitor's screen); this one makes stage 1 read
+    /// it from the object's motion instead, as it must for families it has
+    /// never seen.
+    Assembly,
 }
 
 impl ObjectKind {
@@ -53,6 +63,11 @@ impl ObjectKind {
         ObjectKind::Monitor,
     ];
 
+    /// Families generated only to augment training data (never in
+    /// [`Self::ALL`], so adding them leaves every dataset of `ALL` as it was,
+    /// and never evaluated: [`super::SplitConfig`] puts them in training).
+    pub const AUGMENT: [ObjectKind; 1] = [ObjectKind::Assembly];
+
     /// Stable lowercase name (used in dataset files and split lists).
     pub fn name(self) -> &'static str {
         match self {
@@ -66,12 +81,16 @@ impl ObjectKind {
             ObjectKind::Suitcase => "suitcase",
             ObjectKind::TrashCan => "trashcan",
             ObjectKind::Monitor => "monitor",
+            ObjectKind::Assembly => "assembly",
         }
     }
 
     /// The kind with this [`Self::name`].
     pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|k| k.name() == name)
+        Self::ALL
+            .into_iter()
+            .chain(Self::AUGMENT)
+            .find(|k| k.name() == name)
     }
 }
 
@@ -386,9 +405,86 @@ pub fn generate_object(kind: ObjectKind, rng: &mut Pcg32) -> ObjectModel {
                 Grasp::new(Vec3::new(w / 2.0, -0.015, z), Vec3::X),
             ]);
         }
+        ObjectKind::Assembly => assembly(&mut b, &mut model, rng),
     }
     model.mesh = b.build();
     model
+}
+
+/// [`ObjectKind::Assembly`]: fills `b` and the dimensions and grasps of
+/// `model`. Every grasp kind is present, so every verb applies; the push
+/// face is at least 0.3 m high.
+fn assembly(b: &mut MeshBuilder, model: &mut ObjectModel, rng: &mut Pcg32) {
+    let round = rng.range(0.0, 1.0) < 0.5;
+    // Half extents at the body's top (a round body may taper downwards).
+    let (hx, hy) = if round {
+        let r = rng.range(0.12, 0.35);
+        (r, r)
+    } else {
+        (rng.range(0.1, 0.4), rng.range(0.08, 0.35))
+    };
+    let base = if rng.range(0.0, 1.0) < 0.35 {
+        rng.range(0.15, 0.45)
+    } else {
+        0.0
+    };
+    let body_h = rng.range((0.42 - base).max(0.12), 0.95 - 0.5 * base);
+    let top = base + body_h;
+    let taper = if round { rng.range(0.75, 1.0) } else { 1.0 };
+    if base > 0.0 {
+        if round {
+            for k in 0..3 {
+                let a = std::f32::consts::TAU * k as f32 / 3.0;
+                let c = Vec3::new(a.cos(), a.sin(), 0.0) * (hx * taper * 0.7);
+                b.cylinder(c, 0.018, base, SPACING);
+            }
+        } else {
+            legs(b, hx, hy, 0.03, base);
+        }
+    }
+    if round {
+        b.frustum(Vec3::new(0.0, 0.0, base), hx * taper, hx, body_h, SPACING);
+    } else {
+        b.cuboid(Vec3::new(-hx, -hy, base), Vec3::new(hx, hy, top), SPACING);
+    }
+    // The body's half width at height z (its radius, when round).
+    let half_at = |z: f32| hx * (taper + (1.0 - taper) * (z - base) / body_h);
+    let mut height = top;
+    let pole = (rng.range(0.0, 1.0) < 0.35).then(|| {
+        let (length, radius) = (rng.range(0.2, 0.7), rng.range(0.015, 0.03));
+        b.cylinder(Vec3::new(0.0, 0.0, top), radius, length, SPACING);
+        height += length;
+        if rng.range(0.0, 1.0) < 0.5 {
+            let (cap_r, cap_h) = (rng.range(0.06, hx.min(0.2)), rng.range(0.03, 0.1));
+            b.cylinder(Vec3::new(0.0, 0.0, height), cap_r, cap_h, SPACING);
+            height += cap_h;
+        }
+        (length, radius)
+    });
+    model.half_x = hx;
+    model.half_y = hy;
+    model.height = height;
+    let z_lift = base + body_h * rng.range(0.5, 0.9);
+    model.lift = Some(side_pair(half_at(z_lift), z_lift));
+    let z_tilt = base + body_h * 0.9;
+    model.tilt = Some(side_pair(half_at(z_tilt), z_tilt));
+    let z_push = base + body_h * 0.8;
+    model.push = Some(if round {
+        front_pair(half_at(z_push) * 0.45, -half_at(z_push) * 0.89, z_push)
+    } else {
+        front_pair(hx * 0.6, -hy, z_push)
+    });
+    model.handle = Some(match pole {
+        Some((length, radius)) => Grasp::new(Vec3::new(0.0, -radius, top + 0.8 * length), -Vec3::Y),
+        // On the top, halfway from the centre to the person's side.
+        None => Grasp::new(Vec3::new(0.0, -0.5 * hy, top), Vec3::Z),
+    });
+    model.overhead = hx < 0.25 && hy < 0.25 && height < 0.7;
+    model.drag_tilt = if pole.is_some() {
+        rng.range(0.2, 0.45)
+    } else {
+        rng.range(0.0, 0.3)
+    };
 }
 
 #[cfg(test)]
@@ -399,8 +495,9 @@ mod tests {
     #[test]
     fn every_kind_rests_on_the_floor_with_grasps_on_its_surface() {
         let mut rng = Pcg32::new(11, 0);
-        for kind in ObjectKind::ALL {
-            for _ in 0..3 {
+        for kind in ObjectKind::ALL.into_iter().chain(ObjectKind::AUGMENT) {
+            let draws = if kind == ObjectKind::Assembly { 60 } else { 3 };
+            for _ in 0..draws {
                 let obj = generate_object(kind, &mut rng);
                 let (lo, hi) = obj.mesh.bounds().expect("non-empty mesh");
                 assert!(lo.z.abs() < 1e-6, "{kind:?} floor {}", lo.z);
@@ -440,7 +537,7 @@ mod tests {
 
     #[test]
     fn names_round_trip() {
-        for kind in ObjectKind::ALL {
+        for kind in ObjectKind::ALL.into_iter().chain(ObjectKind::AUGMENT) {
             assert_eq!(ObjectKind::from_name(kind.name()), Some(kind));
         }
         assert_eq!(ObjectKind::from_name("piano"), None);

@@ -3,7 +3,8 @@
 //! whole object types).
 //!
 //! A sequence's split is a pure function of its seed and kind, so adding
-//! sequences never moves existing ones between splits.
+//! sequences never moves existing ones between splits. The augmentation
+//! families ([`ObjectKind::AUGMENT`]) are always training data.
 
 use super::objects::ObjectKind;
 
@@ -81,6 +82,10 @@ impl SplitConfig {
         if self.unseen.contains(&kind) {
             return Split::UnseenObject;
         }
+        // Augmentation shapes are not objects anyone is scored on.
+        if ObjectKind::AUGMENT.contains(&kind) {
+            return Split::Train;
+        }
         let u = (mix(seed) >> 11) as f64 / (1u64 << 53) as f64;
         if u < self.validation as f64 {
             Split::Validation
@@ -112,6 +117,7 @@ mod tests {
         assert!((7_700..8_300).contains(&counts[0]), "{counts:?}");
         assert!((800..1_200).contains(&counts[1]), "{counts:?}");
         assert!((800..1_200).contains(&counts[2]), "{counts:?}");
+        assert!((0..1_000).all(|seed| cfg.split_of(seed, ObjectKind::Assembly) == Split::Train));
         // Stable: the same seed always lands in the same split.
         assert_eq!(
             cfg.split_of(42, ObjectKind::Chair),

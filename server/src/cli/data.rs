@@ -22,6 +22,10 @@ pub struct Args {
     /// Generator seed (same seed, same dataset).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Extra training-only sequences of random primitive stacks (shape
+    /// augmentation), numbered after the others, which stay as they are.
+    #[arg(long, default_value_t = 0)]
+    pub augment: usize,
     /// Output folder (manifest.json + sequences/).
     #[arg(short, long)]
     pub out: PathBuf,
@@ -37,6 +41,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let config = GeneratorConfig {
         sequences: args.sequences,
         seed: args.seed,
+        augment_sequences: args.augment,
         ..GeneratorConfig::default()
     };
     let sequences = generator.dataset(&config)?;
@@ -44,6 +49,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let provenance = serde_json::json!({
         "generator_seed": args.seed,
         "sequences": args.sequences,
+        "augment_sequences": args.augment,
         "mocap_dir": args.mocap.display().to_string(),
         "mocap_clips": generator.database().clips().iter().map(|c| c.name.clone()).collect::<Vec<_>>(),
         "unseen_object_kinds": splits.unseen.iter().map(|k| k.name()).collect::<Vec<_>>(),
