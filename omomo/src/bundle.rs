@@ -152,7 +152,7 @@ impl Default for SamplerDefaults {
 /// BPS basis and the synthesis settings.
 #[derive(Debug)]
 pub struct ModelBundle {
-    /// Identifier echoed into every motion (`omomo-default-v2`).
+    /// Identifier echoed into every motion (`omomo-default-v3`).
     pub id: String,
     /// Stage-1 configuration.
     pub stage1_config: DenoiserConfig,

@@ -106,7 +106,7 @@ fn synth_writes_every_format_from_a_real_capture() {
     );
     let motion: Value = serde_json::from_slice(&std::fs::read(&json_path).unwrap()).unwrap();
     assert_eq!(motion["format"], "omomo-motion");
-    assert_eq!(motion["model_id"], "omomo-default-v2");
+    assert_eq!(motion["model_id"], "omomo-default-v3");
     assert_eq!(motion["options"]["seed"], 7);
     assert_eq!(motion["options"]["steps"], 4);
     // The capture is 27.5 s: 826 frames at 30 fps, nine 120-frame windows.
