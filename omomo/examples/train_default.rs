@@ -1,7 +1,10 @@
-//! Trains the shipped default model from scratch: generates procedural
-//! interactions from the CMU mocap in `shared/data/mocap`, trains stage 1
-//! and stage 2 (small config) for a wall-time budget each, and writes a model
-//! bundle plus `training_report.json`.
+//! Trains the shipped default model's base (`omomo-default-v2`) from
+//! scratch: generates procedural interactions from the CMU mocap in
+//! `shared/data/mocap`, trains stage 1 and stage 2 (small config) for a
+//! wall-time budget each, and writes a model bundle plus
+//! `training_report.json`. The shipped v3 then fine-tunes this stage 1 on
+//! the shape-augmented set (`omomo data --augment 175`, `omomo train
+//! --stage 1 --init`; the model card has the exact commands).
 //!
 //! ```text
 //! cargo run --release -p omomo --example train_default -- \

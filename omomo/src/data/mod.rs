@@ -13,6 +13,12 @@
 //! (seed, object kind, verb, stature) → [`generate::InteractionSequence`];
 //! [`store`] writes and reads dataset folders; [`split`] assigns
 //! train / validation / test / unseen-object.
+//!
+//! Invariant: a sequence is a pure function of its spec, and a spec of its
+//! index and the base seed, so a larger dataset starts with the smaller one
+//! bit for bit; the shape-augmentation sequences (`--augment`) come after the
+//! others and are always training data. A model fine-tuned on an augmented
+//! set is therefore scored on exactly the windows of the plain one.
 
 pub mod animate;
 pub mod gait;
