@@ -235,17 +235,22 @@ impl Generator {
                 Some(j) => ObjectKind::AUGMENT[j % ObjectKind::AUGMENT.len()],
             };
             let height = rng.range(config.height_range.0, config.height_range.1);
-            let probe = generate_object(kind, &mut Pcg32::new(0, 0));
-            let verbs: Vec<Verb> = Verb::ALL
-                .into_iter()
-                .filter(|v| v.applies_to(&probe))
-                .collect();
             // Augmentation covers the verbs evenly (the families' own mix
             // is uneven: few drags and overhead lifts), redrawing the shape
-            // until one suits the verb.
+            // until one suits the verb; the others draw among the verbs
+            // their family affords.
             let augment_verb = i
                 .checked_sub(config.sequences)
                 .map(|j| Verb::ALL[j % Verb::ALL.len()]);
+            let verbs: Vec<Verb> = if augment_verb.is_some() {
+                Vec::new()
+            } else {
+                let probe = generate_object(kind, &mut Pcg32::new(0, 0));
+                Verb::ALL
+                    .into_iter()
+                    .filter(|v| v.applies_to(&probe))
+                    .collect()
+            };
             let attempts = if augment_verb.is_some() { 16 } else { 5 };
             for attempt in 0..attempts {
                 let verb = augment_verb.unwrap_or_else(|| verbs[rng.index(verbs.len())]);
