@@ -98,6 +98,12 @@ pub struct SampleMetrics {
     pub foot_sliding: f32,
     /// Hand–object contact agreement at 5 cm.
     pub contact: ContactScores,
+    /// Agreement of the motion's own contact channel (either hand held)
+    /// with the truth: where it beats `contact`, the body does not carry
+    /// out the contacts it states.
+    pub stated_contact: ContactScores,
+    /// The body's contacts at 5 cm against its own contact channel.
+    pub contact_execution: ContactExecution,
     /// Penetration of the body proxy into the object.
     pub collision: Collision,
     /// Mean vertex error, mm: `None`, no body mesh (see the module doc).
@@ -128,6 +134,9 @@ pub fn sample_metrics(
         .map(|r| r[0])
         .collect();
     let pred_contacts = metrics::contact_labels(p, &verts[..n], CONTACT_M);
+    let stated: Vec<bool> = (0..n)
+        .map(|t| pred.contacts.get(t).is_some_and(|c| c.left || c.right))
+        .collect();
     let points: Vec<Vec<Vec3>> = p.iter().map(body_points).collect();
     SampleMetrics {
         hand_jpe_mm: metrics::hand_jpe_mm(p, g),
@@ -142,8 +151,52 @@ pub fn sample_metrics(
         o_root: metrics::root_orientation(&root_p, &root_g),
         foot_sliding: metrics::foot_sliding(p),
         contact: metrics::contact_scores(&pred_contacts, &gt_contacts[..n]),
+        stated_contact: metrics::contact_scores(&stated, &gt_contacts[..n]),
+        contact_execution: ContactExecution::of(&stated, &pred_contacts),
         collision: collision::collision(&points, mesh, &window.poses[..n]),
         mpvpe_mm: None,
+    }
+}
+
+/// Frame counts of how a body carries out its stated contacts.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct ContactExecution {
+    /// Frames stated held.
+    pub held: usize,
+    /// Of those, frames with neither palm within 5 cm.
+    pub held_unreached: usize,
+    /// Frames stated free.
+    pub free: usize,
+    /// Of those, frames with a palm within 5 cm.
+    pub free_touching: usize,
+}
+
+impl ContactExecution {
+    fn of(stated: &[bool], touching: &[bool]) -> Self {
+        let mut e = Self::default();
+        for (&s, &t) in stated.iter().zip(touching) {
+            if s {
+                e.held += 1;
+                e.held_unreached += usize::from(!t);
+            } else {
+                e.free += 1;
+                e.free_touching += usize::from(t);
+            }
+        }
+        e
+    }
+
+    /// Percent of held frames unreached and of free frames touching, over
+    /// all of `ms`.
+    fn pooled(ms: &[SampleMetrics]) -> (f32, f32) {
+        let sum = |f: &dyn Fn(&ContactExecution) -> usize| {
+            ms.iter().map(|m| f(&m.contact_execution)).sum::<usize>() as f32
+        };
+        let percent = |a: f32, b: f32| if b > 0.0 { 100.0 * a / b } else { 0.0 };
+        (
+            percent(sum(&|e| e.held_unreached), sum(&|e| e.held)),
+            percent(sum(&|e| e.free_touching), sum(&|e| e.free)),
+        )
     }
 }
 
@@ -233,6 +286,15 @@ pub struct Averages {
     pub contact_recall: f32,
     /// Contact F1.
     pub contact_f1: f32,
+    /// F1 of the motion's own contact channel (see
+    /// [`SampleMetrics::stated_contact`]).
+    pub stated_contact_f1: f32,
+    /// Frames the motion says a hand holds the object but neither palm is
+    /// within 5 cm of it, % of the held frames (pooled over windows).
+    pub unreached_hold_percent: f32,
+    /// Frames the motion says no hand holds the object but a palm is
+    /// within 5 cm of it, % of the free frames (pooled over windows).
+    pub touching_free_percent: f32,
     /// Collision, % of frames.
     pub collision_percent: f32,
     /// Collision depth, m.
@@ -255,6 +317,9 @@ fn average(ms: &[SampleMetrics]) -> Averages {
         contact_precision: s(&|m| m.contact.precision),
         contact_recall: s(&|m| m.contact.recall),
         contact_f1: s(&|m| m.contact.f1),
+        stated_contact_f1: s(&|m| m.stated_contact.f1),
+        unreached_hold_percent: ContactExecution::pooled(ms).0,
+        touching_free_percent: ContactExecution::pooled(ms).1,
         collision_percent: s(&|m| m.collision.percent),
         collision_depth_m: s(&|m| m.collision.depth_m),
         mpvpe_mm: None,
