@@ -30,8 +30,9 @@
 //!   onto the vertex nearest a neutral two-handed hold behind it, where the
 //!   prediction's own grip point is least reliable). A moving object is held
 //!   by someone: while the object moves
-//!   (faster than `moving_speed` or `moving_turn_rate`, dilated by
-//!   `moving_margin_frames`), a palm within `moving_reach` of it counts as in
+//!   (faster than `moving_speed` or `moving_turn_rate`, from
+//!   `moving_margin_frames` before the motion to `release_margin_frames`
+//!   after it), a palm within `moving_reach` of it counts as in
 //!   contact even when the prediction stops short of the surface, and when
 //!   neither palm is that close the nearer one holds it
 //!   (`moving_held_by_nearer`). Around each
@@ -160,9 +161,15 @@ pub struct HysteresisConfig {
     /// the nearer palm holds it anyway: nothing moves a real object but
     /// the person (the pose log comes from a phone strapped to it).
     pub moving_held_by_nearer: bool,
-    /// Frames before and after motion that still count as moving (the
-    /// grip comes before the lift and stays until after the set-down).
+    /// Frames before motion that still count as moving (the grip comes
+    /// before the lift).
     pub moving_margin_frames: usize,
+    /// Frames after motion that still count as moving (the hand lets go
+    /// after the set-down, sooner than it took hold before the lift: in the
+    /// training data the median lead is 11 frames and the median lag 8; on
+    /// its windows 12 before and 9 after scored contact F1 0.671 against
+    /// 0.669 with 12 on both sides).
+    pub release_margin_frames: usize,
     /// Frame rate of the poses, frames per second.
     pub frame_rate: f32,
     /// Move each held point onto the nearest mesh vertex.
@@ -209,6 +216,7 @@ impl Default for HysteresisConfig {
             moving_turn_rate: 0.2,
             moving_held_by_nearer: true,
             moving_margin_frames: 12,
+            release_margin_frames: 9,
             frame_rate: 30.0,
             snap_to_surface: true,
             static_contacts: false,
@@ -736,10 +744,12 @@ fn object_moving(config: &HysteresisConfig, poses: &[Rigid], centre: Vec3) -> Ve
             speed > config.moving_speed || angle / dt > config.moving_turn_rate
         })
         .collect();
-    let m = config.moving_margin_frames;
+    // Frame t is held when the object moves within `release` frames
+    // before it or `lead` frames after it.
+    let (lead, release) = (config.moving_margin_frames, config.release_margin_frames);
     (0..n)
         .map(|t| {
-            raw[t.saturating_sub(m)..(t + m + 1).min(n)]
+            raw[t.saturating_sub(release)..(t + lead + 1).min(n)]
                 .iter()
                 .any(|x| *x)
         })

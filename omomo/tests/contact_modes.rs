@@ -675,3 +675,44 @@ fn a_free_palm_hangs_at_the_side_of_a_person_behind_the_travelling_object() {
         .unwrap_err();
     assert!(matches!(err, ContactError::InvalidConfig { .. }), "{err}");
 }
+
+#[test]
+fn the_grip_comes_before_the_lift_and_lets_go_sooner_after_the_set_down() {
+    // A box at rest, slid 0.6 m along +x over frames 60..100, at rest again;
+    // the right palm sits 2 cm off its -x face throughout.
+    let (vertices, _) = box_mesh(Vec3::new(0.4, 0.3, 0.3), 15);
+    let solver = ContactSolver::new(&vertices).expect("solver");
+    let n = 160;
+    let x = |t: usize| 0.6 * smoothstep((t as f32 - 60.0) / 40.0);
+    let poses: Vec<(Quat, Vec3)> = (0..n)
+        .map(|t| (Quat::IDENTITY, Vec3::new(x(t), 0.0, 0.0)))
+        .collect();
+    let right: Vec<Vec3> = (0..n)
+        .map(|t| Vec3::new(x(t) - 0.22, 0.0, 0.15))
+        .collect();
+    let left: Vec<Vec3> = (0..n).map(|t| Vec3::new(x(t), 1.5, 1.0)).collect();
+    let config = HysteresisConfig {
+        free_stance: 0.0,
+        ..HysteresisConfig::default()
+    };
+    let out = solver
+        .solve(&ContactMode::Hysteresis(config), &poses, &left, &right)
+        .expect("solve");
+    // The frames where the box moves faster than the solver's threshold.
+    let speed = |t: usize| (x(t + 1) - x(t - 1)) * config.frame_rate / 2.0;
+    let moving: Vec<usize> = (1..n - 1)
+        .filter(|&t| speed(t) > config.moving_speed)
+        .collect();
+    let (first, last) = (moving[0], moving[moving.len() - 1]);
+    let held: Vec<usize> = (0..n).filter(|&t| out.contacts[t].right).collect();
+    assert_eq!(
+        (held[0], held[held.len() - 1]),
+        (
+            first - config.moving_margin_frames,
+            last + config.release_margin_frames
+        ),
+        "held over {held:?}, moving {first}..={last}"
+    );
+    assert_eq!(held.len(), held[held.len() - 1] - held[0] + 1, "one span");
+    assert!(config.release_margin_frames < config.moving_margin_frames);
+}

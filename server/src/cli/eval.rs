@@ -73,10 +73,14 @@ pub struct Args {
     /// object's travel, 0–1 (default: the contact solver's).
     #[arg(long)]
     pub free_stance: Option<f32>,
-    /// Frames before and after the object's motion in which it still
-    /// counts as held (default: the contact solver's).
+    /// Frames before the object's motion in which it already counts as
+    /// held (default: the contact solver's).
     #[arg(long)]
     pub grip_margin: Option<usize>,
+    /// Frames after the object's motion in which it still counts as held
+    /// (default: the contact solver's).
+    #[arg(long)]
+    pub release_margin: Option<usize>,
     /// Write the report as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -127,6 +131,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let model_contact = ContactMode::Hysteresis(HysteresisConfig {
         free_stance: args.free_stance.unwrap_or(defaults.free_stance),
         moving_margin_frames: args.grip_margin.unwrap_or(defaults.moving_margin_frames),
+        release_margin_frames: args.release_margin.unwrap_or(defaults.release_margin_frames),
         ..defaults
     });
     let options = |contact_mode| SynthesisOptions {
