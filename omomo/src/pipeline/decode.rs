@@ -15,7 +15,7 @@ use super::{
 };
 use crate::canon::CanonFrame;
 use crate::contact::{ContactMode, ContactSolver};
-use crate::data::kin::{Pose, two_bone_ik};
+use crate::data::kin::{Pose, rotate_joints, subtree, two_bone_ik};
 use crate::normalize::{JOINT_POSITION_DIM, JointStats};
 use crate::sampler::SamplerKind;
 use crate::windows::BODY_DIM;
@@ -99,16 +99,37 @@ pub(super) fn motion(
         .zip(&targets)
         .map(|((global, root), palms)| reach_palms(&skeleton, *root, *global, *palms))
         .collect();
-    // A body too far from what it holds steps closer (see `reach_shifts`).
-    let shifts = reach_shifts(&skeleton, &roots, &reached, &targets, &contacts);
-    // Only shifted frames need their arms solved again (from the predicted
-    // pose, as the first time).
-    let (mut roots, predicted, mut rotations) = (roots, rotations, reached);
-    for (t, shift) in shifts.iter().enumerate() {
-        if *shift != Vec3::ZERO {
-            roots[t] += *shift;
-            rotations[t] = reach_palms(&skeleton, roots[t], predicted[t], targets[t]);
+    // A body too far from what it holds steps closer (see `reach_shifts`),
+    // twice: the arms bend differently from where the body stands after the
+    // first step, so some holds are still short of the object. A body
+    // standing over a hold too low for its arms bends down to it (see
+    // `reach_bends`), and steps once more from there. Only changed frames
+    // need their arms solved again (from the predicted pose, bent where it
+    // bends, as the first time).
+    let (mut roots, mut base, mut rotations) = (roots, rotations, reached);
+    let step = |roots: &mut Vec<Vec3>,
+                base: &[[Quat; ROTATED_JOINT_COUNT]],
+                rotations: &mut Vec<[Quat; ROTATED_JOINT_COUNT]>| {
+        let shifts = reach_shifts(&skeleton, roots, rotations, &targets, &contacts);
+        for (t, shift) in shifts.iter().enumerate() {
+            if *shift != Vec3::ZERO {
+                roots[t] += *shift;
+                rotations[t] = reach_palms(&skeleton, roots[t], base[t], targets[t]);
+            }
         }
+    };
+    for _ in 0..REACH_PASSES {
+        step(&mut roots, &base, &mut rotations);
+    }
+    let bends = reach_bends(&skeleton, &roots, &base, &rotations, &targets, &contacts);
+    for (t, bend) in bends.iter().enumerate() {
+        if let Some((axis, angle)) = bend {
+            bend_upper_body(&mut base[t], roots[t], *axis, *angle);
+            rotations[t] = reach_palms(&skeleton, roots[t], base[t], targets[t]);
+        }
+    }
+    if bends.iter().any(Option::is_some) {
+        step(&mut roots, &base, &mut rotations);
     }
     // A free hand the arm could not lift clear of the object draws back.
     let rotations = match ctx.options.contact_mode {
@@ -178,13 +199,15 @@ fn reach_palms(
 /// Frames over which a reach shift is averaged (Gaussian σ), so the body
 /// steps towards the object instead of jumping.
 const REACH_SIGMA: f32 = 6.0;
+/// Rounds of [`reach_shifts`].
+const REACH_PASSES: usize = 2;
 /// A held palm missing its target by less than this needs no shift, metres.
 const REACH_TOLERANCE: f32 = 0.01;
 
 /// Per frame, the horizontal pelvis shift that lets the arms reach the
 /// palms that hold the object: where a held palm's IK falls short of its
 /// target (the predicted body stands too far away), the mean shortfall of
-/// the held palms, smoothed over time so the body moves in and out
+/// the held palms that miss, smoothed over time so the body moves in and out
 /// gradually. Zero everywhere when every held palm is reached.
 fn reach_shifts(
     skeleton: &Skeleton,
@@ -205,14 +228,16 @@ fn reach_shifts(
                 return Vec3::ZERO;
             }
             let positions = skeleton.positions_from_global(roots[t], &rotations[t]);
+            // Over the palms that miss: one that reaches keeps reaching
+            // after the step, its arm bending to it.
             let (mut sum, mut count) = (Vec3::ZERO, 0);
             for h in 0..2 {
                 if held[h] && targets[t][h].is_finite() {
                     let miss = targets[t][h] - positions[PALMS[h]];
                     if miss.length() > REACH_TOLERANCE {
                         sum += miss;
+                        count += 1;
                     }
-                    count += 1;
                 }
             }
             if count == 0 {
@@ -225,8 +250,169 @@ fn reach_shifts(
     if raw.iter().all(|r| *r == Vec3::ZERO) {
         return vec![Vec3::ZERO; roots.len()];
     }
-    let mut out = smooth::gaussian_points(&raw, REACH_SIGMA);
+    // Each shortfall is held over the frames next to it before smoothing,
+    // so the smoothed shift reaches its full value where the palm holds
+    // (the body steps in before the grip) instead of half of it at a
+    // span's ends, where the palm would then fall short of the object.
+    let reach = (2.0 * REACH_SIGMA) as usize;
+    let held_over: Vec<Vec3> = (0..n)
+        .map(|t| {
+            if raw[t] != Vec3::ZERO {
+                return raw[t];
+            }
+            (1..=reach)
+                .flat_map(|d| [t.checked_sub(d), Some(t + d).filter(|&s| s < n)])
+                .flatten()
+                .map(|s| raw[s])
+                .find(|r| *r != Vec3::ZERO)
+                .unwrap_or(Vec3::ZERO)
+        })
+        .collect();
+    let mut out = smooth::gaussian_points(&held_over, REACH_SIGMA);
     out.resize(roots.len(), Vec3::ZERO);
+    out
+}
+
+/// Largest forward bend of the upper body towards a hold, radians.
+const MAX_BEND: f32 = 1.2;
+/// Bends tried between none and [`MAX_BEND`].
+const BEND_STEPS: usize = 24;
+
+/// The rotation axis of a bend towards `targets` (the held ones): the
+/// horizontal axis to the body's left as it faces them from `root`.
+fn bend_axis(root: Vec3, targets: &[Vec3; 2], held: &HandContact) -> Option<Vec3> {
+    let (mut sum, mut count) = (Vec3::ZERO, 0.0);
+    for (target, on) in targets.iter().zip([held.left, held.right]) {
+        if on && target.is_finite() {
+            sum += *target;
+            count += 1.0;
+        }
+    }
+    if count == 0.0 {
+        return None;
+    }
+    let towards = ((sum / count) - root).with_z(0.0).try_normalize()?;
+    Some(Vec3::Z.cross(towards))
+}
+
+/// `pose` (global rotations from `root`) with the spine bent by `angle`
+/// about `axis` (forward, towards what it holds, for a [`bend_axis`]), over
+/// the three spine joints (40, 30, 30 %) as the procedural animator bends.
+fn bend_upper_body(pose: &mut [Quat; ROTATED_JOINT_COUNT], root: Vec3, axis: Vec3, angle: f32) {
+    let mut p = Pose {
+        root,
+        global: *pose,
+    };
+    for (j, share) in [(3, 0.4), (6, 0.3), (9, 0.3)] {
+        rotate_joints(&mut p, &subtree(j), Quat::from_axis_angle(axis, share * angle));
+    }
+    *pose = p.global;
+}
+
+/// Per frame, the forward bend (its axis and angle, radians) that brings the held palms the
+/// arms still miss within reach of their shoulders (the object is held
+/// lower than the predicted body can reach standing up): the smallest bend
+/// of [`BEND_STEPS`] up to [`MAX_BEND`] that reaches them, or the one that
+/// leaves the least shortfall; held over the frames next to it and smoothed
+/// like the reach shifts, so the body bends down before the grip and
+/// straightens after the release (about the axis of the nearest held
+/// frame). `None` where every held palm is reached.
+fn reach_bends(
+    skeleton: &Skeleton,
+    roots: &[Vec3],
+    base: &[[Quat; ROTATED_JOINT_COUNT]],
+    rotations: &[[Quat; ROTATED_JOINT_COUNT]],
+    targets: &[[Vec3; 2]],
+    contacts: &[HandContact],
+) -> Vec<Option<(Vec3, f32)>> {
+    let n = roots
+        .len()
+        .min(base.len())
+        .min(rotations.len())
+        .min(targets.len())
+        .min(contacts.len());
+    let arm = |h: usize| {
+        (skeleton.rest_offsets[ARMS[h][1]].length() + skeleton.rest_offsets[ARMS[h][2]].length())
+            * 0.999
+    };
+    let axes: Vec<Option<Vec3>> = (0..n)
+        .map(|t| bend_axis(roots[t], &targets[t], &contacts[t]))
+        .collect();
+    let raw: Vec<f32> = (0..n)
+        .map(|t| {
+            let Some(axis) = axes[t] else {
+                return 0.0;
+            };
+            let positions = skeleton.positions_from_global(roots[t], &rotations[t]);
+            let held = [contacts[t].left, contacts[t].right];
+            let missing: Vec<usize> = (0..2)
+                .filter(|&h| {
+                    held[h]
+                        && targets[t][h].is_finite()
+                        && targets[t][h].distance(positions[PALMS[h]]) > REACH_TOLERANCE
+                })
+                .collect();
+            if missing.is_empty() {
+                return 0.0;
+            }
+            // How far each missing wrist target lies beyond its arm's reach
+            // with the spine bent by `angle`.
+            let shortfall = |angle: f32| {
+                let mut pose = base[t];
+                bend_upper_body(&mut pose, roots[t], axis, angle);
+                let bent = skeleton.positions_from_global(roots[t], &pose);
+                missing
+                    .iter()
+                    .map(|&h| {
+                        let hand = positions[PALMS[h]] - positions[ARMS[h][2]];
+                        (targets[t][h] - hand).distance(bent[ARMS[h][0]]) - arm(h)
+                    })
+                    .fold(f32::NEG_INFINITY, f32::max)
+            };
+            let standing = shortfall(0.0);
+            let mut best = (standing, 0.0);
+            for k in 1..=BEND_STEPS {
+                let angle = MAX_BEND * k as f32 / BEND_STEPS as f32;
+                let s = shortfall(angle);
+                if s < best.0 - 1e-3 {
+                    best = (s, angle);
+                }
+                if s <= 0.0 {
+                    break;
+                }
+            }
+            best.1
+        })
+        .collect();
+    if raw.iter().all(|b| *b == 0.0) {
+        return vec![None; roots.len()];
+    }
+    let reach = (2.0 * REACH_SIGMA) as usize;
+    let held_over: Vec<Vec3> = (0..n)
+        .map(|t| {
+            let lo = t.saturating_sub(reach);
+            let hi = (t + reach + 1).min(n);
+            Vec3::new(raw[lo..hi].iter().copied().fold(0.0, f32::max), 0.0, 0.0)
+        })
+        .collect();
+    let smoothed = smooth::gaussian_points(&held_over, REACH_SIGMA);
+    let mut out: Vec<Option<(Vec3, f32)>> = (0..n)
+        .map(|t| {
+            let angle = smoothed[t].x;
+            if angle <= 1e-3 {
+                return None;
+            }
+            // Outside a hold, the axis of the nearest held frame.
+            let axis = (0..=3 * reach).find_map(|d| {
+                [t.checked_sub(d), Some(t + d).filter(|&s| s < n)]
+                    .into_iter()
+                    .flatten()
+                    .find_map(|s| axes[s])
+            })?;
+            Some((axis, angle))
+        })
+        .collect();
+    out.resize(roots.len(), None);
     out
 }
 
