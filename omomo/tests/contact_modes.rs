@@ -687,9 +687,7 @@ fn the_grip_comes_before_the_lift_and_lets_go_sooner_after_the_set_down() {
     let poses: Vec<(Quat, Vec3)> = (0..n)
         .map(|t| (Quat::IDENTITY, Vec3::new(x(t), 0.0, 0.0)))
         .collect();
-    let right: Vec<Vec3> = (0..n)
-        .map(|t| Vec3::new(x(t) - 0.22, 0.0, 0.15))
-        .collect();
+    let right: Vec<Vec3> = (0..n).map(|t| Vec3::new(x(t) - 0.22, 0.0, 0.15)).collect();
     let left: Vec<Vec3> = (0..n).map(|t| Vec3::new(x(t), 1.5, 1.0)).collect();
     let config = HysteresisConfig {
         free_stance: 0.0,

@@ -304,7 +304,11 @@ fn bend_upper_body(pose: &mut [Quat; ROTATED_JOINT_COUNT], root: Vec3, axis: Vec
         global: *pose,
     };
     for (j, share) in [(3, 0.4), (6, 0.3), (9, 0.3)] {
-        rotate_joints(&mut p, &subtree(j), Quat::from_axis_angle(axis, share * angle));
+        rotate_joints(
+            &mut p,
+            &subtree(j),
+            Quat::from_axis_angle(axis, share * angle),
+        );
     }
     *pose = p.global;
 }
@@ -548,13 +552,13 @@ mod tests {
     use super::*;
 
     /// A person standing at the origin whose right palm holds a point 1.2 m
-    /// ahead (out of arm's reach) during frames 20..40 of 60.
+    /// ahead (out of arm's reach) during frames 40..60 of 100.
     #[test]
     fn a_body_too_far_from_a_held_palm_steps_closer() {
         let skeleton = Skeleton::default_body();
         let rest = skeleton.rest_positions();
         let root = Vec3::new(0.0, 0.0, rest[0].z);
-        let n = 60;
+        let n = 100;
         let roots = vec![root; n];
         let global = [Quat::IDENTITY; ROTATED_JOINT_COUNT];
         let target = Vec3::new(1.2, -0.2, rest[PALMS[1]].z);
@@ -562,7 +566,7 @@ mod tests {
         let contacts: Vec<HandContact> = (0..n)
             .map(|t| HandContact {
                 left: false,
-                right: (20..40).contains(&t),
+                right: (40..60).contains(&t),
             })
             .collect();
         let reached: Vec<_> = (0..n)
@@ -571,31 +575,102 @@ mod tests {
         let palm = |root: Vec3, g: &[Quat; ROTATED_JOINT_COUNT]| {
             skeleton.positions_from_global(root, g)[PALMS[1]]
         };
-        let before = palm(roots[30], &reached[30]).distance(target);
+        let before = palm(roots[50], &reached[50]).distance(target);
         assert!(before > 0.3, "the target starts out of reach ({before} m)");
         let shifts = reach_shifts(&skeleton, &roots, &reached, &targets, &contacts);
         assert_eq!(shifts.len(), n);
         // Horizontal, towards the target, gradual, and gone far from the hold.
         assert!(shifts.iter().all(|s| s.z == 0.0));
-        assert!(shifts[30].x > 0.3, "{:?}", shifts[30]);
-        assert!(shifts[0].length() < 1e-3 && shifts[59].length() < 1e-3);
+        assert!(shifts[50].x > 0.3, "{:?}", shifts[50]);
+        assert!(shifts[0].length() < 1e-3 && shifts[99].length() < 1e-3);
         for t in 1..n {
             assert!(shifts[t].distance(shifts[t - 1]) < 0.1, "frame {t}");
         }
         // With the shift the arm reaches (or nearly).
-        let shifted = root + shifts[30];
+        let shifted = root + shifts[50];
         let after = palm(
             shifted,
-            &reach_palms(&skeleton, shifted, global, targets[30]),
+            &reach_palms(&skeleton, shifted, global, targets[50]),
         );
         assert!(
             after.distance(target) < 0.5 * before,
             "{before} → {}",
             after.distance(target)
         );
+        // The body has stepped in by the time the hold starts and steps
+        // back only after it ends.
+        for t in [40, 59] {
+            assert!(
+                shifts[t].x > 0.9 * shifts[50].x,
+                "frame {t}: {:?}",
+                shifts[t]
+            );
+        }
         // Nothing held: no shift.
         let free = vec![HandContact::default(); n];
         let none = reach_shifts(&skeleton, &roots, &reached, &targets, &free);
         assert!(none.iter().all(|s| *s == Vec3::ZERO));
+    }
+
+    /// A person standing close in front of a point at hip height, below
+    /// its standing reach, that its right palm holds during frames 40..60
+    /// of 100.
+    #[test]
+    fn a_body_over_a_hold_too_low_for_its_arms_bends_down_to_it() {
+        let skeleton = Skeleton::default_body();
+        let rest = skeleton.rest_positions();
+        let root = Vec3::new(0.0, 0.0, rest[0].z);
+        let n = 100;
+        let roots = vec![root; n];
+        let base = vec![[Quat::IDENTITY; ROTATED_JOINT_COUNT]; n];
+        // The rest body faces -y; its right hand is on the -x side.
+        let target = Vec3::new(-0.2, -0.35, 0.9 * rest[0].z);
+        let targets: Vec<[Vec3; 2]> = (0..n).map(|_| [Vec3::NAN, target]).collect();
+        let contacts: Vec<HandContact> = (0..n)
+            .map(|t| HandContact {
+                left: false,
+                right: (40..60).contains(&t),
+            })
+            .collect();
+        let reached: Vec<_> = (0..n)
+            .map(|t| reach_palms(&skeleton, roots[t], base[t], targets[t]))
+            .collect();
+        let miss = |g: &[Quat; ROTATED_JOINT_COUNT]| {
+            skeleton.positions_from_global(root, g)[PALMS[1]].distance(target)
+        };
+        let before = miss(&reached[50]);
+        assert!(before > 0.1, "the target starts out of reach ({before} m)");
+        let bends = reach_bends(&skeleton, &roots, &base, &reached, &targets, &contacts);
+        assert_eq!(bends.len(), n);
+        // Forward, about the horizontal axis to the body's left as it
+        // faces the target, within the limit, and gone far from the hold.
+        let (axis, angle) = bends[50].expect("a bend while holding");
+        assert!(axis.z.abs() < 1e-6 && axis.dot(target.with_z(0.0)).abs() < 1e-4);
+        assert!(axis.cross(Vec3::Z).dot(target) > 0.0, "{axis}");
+        assert!(angle > 0.1 && angle < MAX_BEND, "{angle}");
+        assert!(bends[0].is_none() && bends[99].is_none());
+        // Gradual: the body bends down before the grip and straightens
+        // after the release.
+        let angle_at = |t: usize| bends[t].map_or(0.0, |b| b.1);
+        for t in 1..n {
+            assert!((angle_at(t) - angle_at(t - 1)).abs() < 0.15, "frame {t}");
+        }
+        assert!(angle_at(40) > 0.9 * angle && angle_at(59) > 0.9 * angle);
+        // Bent, the arm reaches the table.
+        let mut bent = base[50];
+        bend_upper_body(&mut bent, root, axis, angle);
+        let after = miss(&reach_palms(&skeleton, root, bent, targets[50]));
+        assert!(after < 0.02, "{before} → {after} at {angle}");
+        // Every held palm reached: no bend.
+        let near: Vec<[Vec3; 2]> = (0..n)
+            .map(|t| {
+                [
+                    Vec3::NAN,
+                    skeleton.positions_from_global(root, &reached[t])[PALMS[1]],
+                ]
+            })
+            .collect();
+        let none = reach_bends(&skeleton, &roots, &base, &reached, &near, &contacts);
+        assert!(none.iter().all(Option::is_none));
     }
 }

@@ -131,7 +131,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let model_contact = ContactMode::Hysteresis(HysteresisConfig {
         free_stance: args.free_stance.unwrap_or(defaults.free_stance),
         moving_margin_frames: args.grip_margin.unwrap_or(defaults.moving_margin_frames),
-        release_margin_frames: args.release_margin.unwrap_or(defaults.release_margin_frames),
+        release_margin_frames: args
+            .release_margin
+            .unwrap_or(defaults.release_margin_frames),
         ..defaults
     });
     let options = |contact_mode| SynthesisOptions {
