@@ -306,6 +306,7 @@ pub struct Averages {
 fn average(ms: &[SampleMetrics]) -> Averages {
     let n = ms.len().max(1) as f32;
     let s = |f: &dyn Fn(&SampleMetrics) -> f32| ms.iter().map(f).sum::<f32>() / n;
+    let (unreached_hold_percent, touching_free_percent) = ContactExecution::pooled(ms);
     Averages {
         hand_jpe_mm: s(&|m| m.hand_jpe_mm),
         hand_jpe_contact_mm: s(&|m| m.hand_jpe_contact_mm),
@@ -318,8 +319,8 @@ fn average(ms: &[SampleMetrics]) -> Averages {
         contact_recall: s(&|m| m.contact.recall),
         contact_f1: s(&|m| m.contact.f1),
         stated_contact_f1: s(&|m| m.stated_contact.f1),
-        unreached_hold_percent: ContactExecution::pooled(ms).0,
-        touching_free_percent: ContactExecution::pooled(ms).1,
+        unreached_hold_percent,
+        touching_free_percent,
         collision_percent: s(&|m| m.collision.percent),
         collision_depth_m: s(&|m| m.collision.depth_m),
         mpvpe_mm: None,

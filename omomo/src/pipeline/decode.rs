@@ -199,8 +199,20 @@ fn reach_palms(
 /// Frames over which a reach shift is averaged (Gaussian σ), so the body
 /// steps towards the object instead of jumping.
 const REACH_SIGMA: f32 = 6.0;
+/// Frames next to a frame that needs a shift or a bend over which it is
+/// held before smoothing (2σ): the body moves in before the grip.
+const REACH_HOLD_OVER: usize = 12;
 /// Rounds of [`reach_shifts`].
 const REACH_PASSES: usize = 2;
+
+/// `t` and then the frames of `0..n` ever farther from it, up to `radius`
+/// on each side.
+fn nearest_first(t: usize, radius: usize, n: usize) -> impl Iterator<Item = usize> {
+    (0..=radius)
+        .flat_map(move |d| [t.checked_sub(d), Some(t + d).filter(|_| d > 0)])
+        .flatten()
+        .filter(move |&s| s < n)
+}
 /// A held palm missing its target by less than this needs no shift, metres.
 const REACH_TOLERANCE: f32 = 0.01;
 
@@ -254,21 +266,15 @@ fn reach_shifts(
     // so the smoothed shift reaches its full value where the palm holds
     // (the body steps in before the grip) instead of half of it at a
     // span's ends, where the palm would then fall short of the object.
-    let reach = (2.0 * REACH_SIGMA) as usize;
     let held_over: Vec<Vec3> = (0..n)
         .map(|t| {
-            if raw[t] != Vec3::ZERO {
-                return raw[t];
-            }
-            (1..=reach)
-                .flat_map(|d| [t.checked_sub(d), Some(t + d).filter(|&s| s < n)])
-                .flatten()
+            nearest_first(t, REACH_HOLD_OVER, n)
                 .map(|s| raw[s])
                 .find(|r| *r != Vec3::ZERO)
                 .unwrap_or(Vec3::ZERO)
         })
         .collect();
-    let mut out = smooth::gaussian_points(&held_over, REACH_SIGMA);
+    let mut out = smooth::gaussian(&held_over, REACH_SIGMA);
     out.resize(roots.len(), Vec3::ZERO);
     out
 }
@@ -391,28 +397,24 @@ fn reach_bends(
     if raw.iter().all(|b| *b == 0.0) {
         return vec![None; roots.len()];
     }
-    let reach = (2.0 * REACH_SIGMA) as usize;
-    let held_over: Vec<Vec3> = (0..n)
+    // The deepest bend nearby, so the body stays bent over a hold whose
+    // frames need different depths.
+    let held_over: Vec<f32> = (0..n)
         .map(|t| {
-            let lo = t.saturating_sub(reach);
-            let hi = (t + reach + 1).min(n);
-            Vec3::new(raw[lo..hi].iter().copied().fold(0.0, f32::max), 0.0, 0.0)
+            nearest_first(t, REACH_HOLD_OVER, n)
+                .map(|s| raw[s])
+                .fold(0.0, f32::max)
         })
         .collect();
-    let smoothed = smooth::gaussian_points(&held_over, REACH_SIGMA);
+    let smoothed = smooth::gaussian(&held_over, REACH_SIGMA);
     let mut out: Vec<Option<(Vec3, f32)>> = (0..n)
         .map(|t| {
-            let angle = smoothed[t].x;
+            let angle = smoothed[t];
             if angle <= 1e-3 {
                 return None;
             }
             // Outside a hold, the axis of the nearest held frame.
-            let axis = (0..=3 * reach).find_map(|d| {
-                [t.checked_sub(d), Some(t + d).filter(|&s| s < n)]
-                    .into_iter()
-                    .flatten()
-                    .find_map(|s| axes[s])
-            })?;
+            let axis = nearest_first(t, 3 * REACH_HOLD_OVER, n).find_map(|s| axes[s])?;
             Some((axis, angle))
         })
         .collect();
@@ -551,24 +553,34 @@ fn measured_skeleton(
 mod tests {
     use super::*;
 
+    /// The default body standing at the origin (its pelvis at rest height)
+    /// for `n` frames, the right palm alone holding during `held`.
+    fn standing_with_a_right_hold(
+        n: usize,
+        held: std::ops::Range<usize>,
+    ) -> (Skeleton, Vec3, Vec<HandContact>) {
+        let skeleton = Skeleton::default_body();
+        let root = Vec3::new(0.0, 0.0, skeleton.rest_positions()[0].z);
+        let contacts = (0..n)
+            .map(|t| HandContact {
+                left: false,
+                right: held.contains(&t),
+            })
+            .collect();
+        (skeleton, root, contacts)
+    }
+
     /// A person standing at the origin whose right palm holds a point 1.2 m
     /// ahead (out of arm's reach) during frames 40..60 of 100.
     #[test]
     fn a_body_too_far_from_a_held_palm_steps_closer() {
-        let skeleton = Skeleton::default_body();
-        let rest = skeleton.rest_positions();
-        let root = Vec3::new(0.0, 0.0, rest[0].z);
         let n = 100;
+        let (skeleton, root, contacts) = standing_with_a_right_hold(n, 40..60);
+        let rest = skeleton.rest_positions();
         let roots = vec![root; n];
         let global = [Quat::IDENTITY; ROTATED_JOINT_COUNT];
         let target = Vec3::new(1.2, -0.2, rest[PALMS[1]].z);
         let targets: Vec<[Vec3; 2]> = (0..n).map(|_| [Vec3::NAN, target]).collect();
-        let contacts: Vec<HandContact> = (0..n)
-            .map(|t| HandContact {
-                left: false,
-                right: (40..60).contains(&t),
-            })
-            .collect();
         let reached: Vec<_> = (0..n)
             .map(|t| reach_palms(&skeleton, roots[t], global, targets[t]))
             .collect();
@@ -617,21 +629,14 @@ mod tests {
     /// of 100.
     #[test]
     fn a_body_over_a_hold_too_low_for_its_arms_bends_down_to_it() {
-        let skeleton = Skeleton::default_body();
-        let rest = skeleton.rest_positions();
-        let root = Vec3::new(0.0, 0.0, rest[0].z);
         let n = 100;
+        let (skeleton, root, contacts) = standing_with_a_right_hold(n, 40..60);
+        let rest = skeleton.rest_positions();
         let roots = vec![root; n];
         let base = vec![[Quat::IDENTITY; ROTATED_JOINT_COUNT]; n];
         // The rest body faces -y; its right hand is on the -x side.
         let target = Vec3::new(-0.2, -0.35, 0.9 * rest[0].z);
         let targets: Vec<[Vec3; 2]> = (0..n).map(|_| [Vec3::NAN, target]).collect();
-        let contacts: Vec<HandContact> = (0..n)
-            .map(|t| HandContact {
-                left: false,
-                right: (40..60).contains(&t),
-            })
-            .collect();
         let reached: Vec<_> = (0..n)
             .map(|t| reach_palms(&skeleton, roots[t], base[t], targets[t]))
             .collect();
@@ -656,7 +661,7 @@ mod tests {
             assert!((angle_at(t) - angle_at(t - 1)).abs() < 0.15, "frame {t}");
         }
         assert!(angle_at(40) > 0.9 * angle && angle_at(59) > 0.9 * angle);
-        // Bent, the arm reaches the table.
+        // Bent, the arm reaches the hold.
         let mut bent = base[50];
         bend_upper_body(&mut bent, root, axis, angle);
         let after = miss(&reach_palms(&skeleton, root, bent, targets[50]));

@@ -18,6 +18,7 @@
 //! Windows are shortened at the clip ends (no padding values are invented).
 
 use glam::{Quat, Vec3};
+use std::ops::{Add, Div, Mul};
 
 /// Standard deviation of the Gaussian, frames (≈ 67 ms at 30 fps).
 pub const SIGMA_FRAMES: f32 = 2.0;
@@ -35,16 +36,19 @@ fn gaussian_weight(frames: f32, sigma: f32) -> f32 {
 }
 
 /// Gaussian (σ = `sigma` frames, cut at 3σ, renormalised at the ends) of a
-/// point trajectory, without the median.
-pub fn gaussian_points(points: &[Vec3], sigma: f32) -> Vec<Vec3> {
-    let n = points.len();
+/// trajectory (points or plain values), without the median.
+pub fn gaussian<T>(values: &[T], sigma: f32) -> Vec<T>
+where
+    T: Copy + Default + Add<Output = T> + Mul<f32, Output = T> + Div<f32, Output = T>,
+{
+    let n = values.len();
     let radius = (3.0 * sigma) as usize;
     (0..n)
         .map(|t| {
-            let (mut sum, mut weight) = (Vec3::ZERO, 0.0);
+            let (mut sum, mut weight) = (T::default(), 0.0);
             for s in neighbours(t, radius, n) {
                 let w = gaussian_weight(s.abs_diff(t) as f32, sigma);
-                sum += points[s] * w;
+                sum = sum + values[s] * w;
                 weight += w;
             }
             sum / weight
@@ -146,7 +150,7 @@ mod tests {
         let points: Vec<Vec3> = (0..60)
             .map(|t| Vec3::splat(if t < 30 { 0.0 } else { 1.0 }))
             .collect();
-        let smooth = gaussian_points(&points, 4.0);
+        let smooth = gaussian(&points, 4.0);
         assert_eq!(smooth.len(), 60);
         // Untouched beyond 3σ of the step, halfway at it, and symmetric.
         assert_eq!(smooth[17], Vec3::ZERO);
