@@ -38,6 +38,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod body_mesh;
 pub mod bvh;
 pub mod error;
 pub mod glb;
@@ -48,6 +49,7 @@ pub mod rotation;
 pub mod skeleton;
 pub mod synthetic;
 
+pub use body_mesh::BodyMesh;
 pub use bvh::{BvhClip, BvhJoint, read_bvh, write_bvh};
 pub use error::MotionError;
 pub use glb::write_glb;

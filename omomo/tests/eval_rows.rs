@@ -64,10 +64,11 @@ fn ground_truth_scores_zero_and_the_baseline_does_not() {
     ] {
         assert!(v.is_finite());
     }
-    assert!(
-        g.best.mpvpe_mm.is_none(),
-        "no body mesh: MPVPE is reported missing"
-    );
+    // MPVPE on the body mesh: zero for the truth itself, not for the
+    // baseline.
+    let (gv, bv) = (g.best.mpvpe_mm, b.best.mpvpe_mm);
+    assert!(gv.is_some_and(|v| v < 1e-3), "{gv:?}");
+    assert!(bv.is_some_and(|v| v > 1.0 && v.is_finite()), "{bv:?}");
     let table = report.table();
     assert!(table.contains("ground truth") && table.contains("no-learning baseline"));
     let json = serde_json::to_value(&report).unwrap();

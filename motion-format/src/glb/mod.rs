@@ -9,7 +9,7 @@
 //! - Nodes `0..24`: the joints24 skeleton, named as [`crate::JOINT_NAMES`],
 //!   each with its rest offset from the motion's own skeleton as
 //!   `translation` and no rest rotation; `pelvis` is a scene root.
-//! - Node 24, `body`: the skinned body generated in `body_mesh.rs` (capsules around the bones), at the scene root
+//! - Node 24, `body`: the skinned body of [`crate::body_mesh`] (capsules around the bones), at the scene root
 //!   with no transform (as the validator requires); `skins[0]` lists the 24
 //!   joint nodes, `skeleton` = `pelvis`, with inverse bind matrices of the
 //!   rest pose.
@@ -21,7 +21,6 @@
 //!   object's translation and rotation.
 //! - `asset.extras.omomo` carries the model id, sample index and options.
 
-mod body_mesh;
 mod buffer;
 
 use std::io::Write;
@@ -29,8 +28,8 @@ use std::io::Write;
 use glam::{Mat4, Quat, Vec3};
 use serde_json::{Value, json};
 
-use self::body_mesh::BodyMesh;
 use self::buffer::{ARRAY_BUFFER, BufferBuilder};
+use crate::body_mesh::BodyMesh;
 use crate::error::MotionError;
 use crate::motion::{HumanMotion, ObjectAnimation};
 use crate::rotation::{make_hemisphere_continuous, rotation_z_up_to_y_up, z_up_to_y_up};

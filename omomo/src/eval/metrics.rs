@@ -48,6 +48,33 @@ pub fn mpjpe_mm(pred: &[Joints], gt: &[Joints]) -> f32 {
         )
 }
 
+/// MPVPE (mm): mean L2 over all body-mesh vertices after subtracting each
+/// motion's own root joint position (`roots`), like MPJPE. `None` when the
+/// meshes do not correspond (different vertex counts).
+pub fn mpvpe_mm(
+    pred: &[Vec<Vec3>],
+    pred_roots: &[Vec3],
+    gt: &[Vec<Vec3>],
+    gt_roots: &[Vec3],
+) -> Option<f32> {
+    if pred.iter().zip(gt).any(|(p, g)| p.len() != g.len()) {
+        return None;
+    }
+    Some(
+        1000.0
+            * mean(
+                pred.iter()
+                    .zip(pred_roots)
+                    .zip(gt.iter().zip(gt_roots))
+                    .flat_map(|((p, pr), (g, gr))| {
+                        p.iter()
+                            .zip(g)
+                            .map(move |(p, g)| (*p - *pr).distance(*g - *gr))
+                    }),
+            ),
+    )
+}
+
 /// T_root (mm): mean L2 of the root position.
 pub fn root_translation_mm(pred: &[Joints], gt: &[Joints]) -> f32 {
     1000.0 * mean(pred.iter().zip(gt).map(|(p, g)| p[0].distance(g[0])))

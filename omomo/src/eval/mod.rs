@@ -9,9 +9,10 @@
 //! mode, ground-truth hands) wrap the synthesis pipeline in a
 //! [`FnMethod`].
 //!
-//! Not measured: MPVPE needs a body mesh; SMPL-X is not shipped and
-//! motion-format's capsule body mesh is internal to its GLB writer, so
-//! MPVPE is reported as missing (`null`).
+//! MPVPE is measured on our body mesh ([`motion_format::BodyMesh`], the
+//! capsule body the GLB export draws), not on SMPL-X (not shipped): each
+//! motion's mesh is built from its own skeleton and skinned by its own pose,
+//! so it is not comparable with the paper's SMPL-X figures.
 
 pub mod baseline;
 pub mod collision;
@@ -19,7 +20,7 @@ pub mod metrics;
 
 use capture_format::ObjectMesh;
 use glam::{Quat, Vec3};
-use motion_format::HumanMotion;
+use motion_format::{BodyMesh, HumanMotion};
 use serde::Serialize;
 
 use crate::data::store::StoredSequence;
@@ -106,7 +107,8 @@ pub struct SampleMetrics {
     pub contact_execution: ContactExecution,
     /// Penetration of the body proxy into the object.
     pub collision: Collision,
-    /// Mean vertex error, mm: `None`, no body mesh (see the module doc).
+    /// Mean vertex error of the body mesh, mm (see the module doc): `None`
+    /// where the two meshes do not correspond (a degenerate skeleton).
     pub mpvpe_mm: Option<f32>,
 }
 
@@ -114,6 +116,22 @@ fn moved_vertices(w: &EvalWindow) -> Vec<Vec<Vec3>> {
     w.poses
         .iter()
         .map(|(q, t)| w.mesh.vertices.iter().map(|v| *q * *v + *t).collect())
+        .collect()
+}
+
+/// The first `n` frames of `motion`'s body mesh as the GLB export poses it
+/// (from its root translation and global rotations).
+fn body_vertices(motion: &HumanMotion, n: usize) -> Vec<Vec<Vec3>> {
+    let mesh = BodyMesh::new(&motion.skeleton);
+    motion.root_translation[..n]
+        .iter()
+        .zip(&motion.global_rotations[..n])
+        .map(|(root, global)| {
+            mesh.posed(
+                &motion.skeleton.positions_from_global(*root, global),
+                global,
+            )
+        })
         .collect()
 }
 
@@ -154,7 +172,12 @@ pub fn sample_metrics(
         stated_contact: metrics::contact_scores(&stated, &gt_contacts[..n]),
         contact_execution: ContactExecution::of(&stated, &pred_contacts),
         collision: collision::collision(&points, mesh, &window.poses[..n]),
-        mpvpe_mm: None,
+        mpvpe_mm: metrics::mpvpe_mm(
+            &body_vertices(pred, n),
+            &pred.root_translation[..n],
+            &body_vertices(&window.gt, n),
+            &window.gt.root_translation[..n],
+        ),
     }
 }
 
@@ -299,7 +322,7 @@ pub struct Averages {
     pub collision_percent: f32,
     /// Collision depth, m.
     pub collision_depth_m: f32,
-    /// MPVPE, mm (missing: no body mesh).
+    /// MPVPE, mm (`None` when any sample has none).
     pub mpvpe_mm: Option<f32>,
 }
 
@@ -323,7 +346,11 @@ fn average(ms: &[SampleMetrics]) -> Averages {
         touching_free_percent,
         collision_percent: s(&|m| m.collision.percent),
         collision_depth_m: s(&|m| m.collision.depth_m),
-        mpvpe_mm: None,
+        mpvpe_mm: ms
+            .iter()
+            .map(|m| m.mpvpe_mm)
+            .sum::<Option<f32>>()
+            .map(|sum| sum / n),
     }
 }
 
@@ -394,7 +421,7 @@ pub fn table(rows: &[Row]) -> String {
     for r in rows {
         let (b, m) = (&r.best, &r.mean);
         s += &format!(
-            "| {} | {} | {:.1} ({:.1}) | {:.1} ({:.1}) | {:.1} ({:.1}) | {:.3} ({:.3}) | {:.2} ({:.2}) | {:.3} | {:.3} | {:.3} ({:.3}) | {:.1} | {:.3} | n/a |\n",
+            "| {} | {} | {:.1} ({:.1}) | {:.1} ({:.1}) | {:.1} ({:.1}) | {:.3} ({:.3}) | {:.2} ({:.2}) | {:.3} | {:.3} | {:.3} ({:.3}) | {:.1} | {:.3} | {} |\n",
             r.method,
             r.samples,
             b.hand_jpe_mm,
@@ -413,6 +440,10 @@ pub fn table(rows: &[Row]) -> String {
             m.contact_f1,
             b.collision_percent,
             b.collision_depth_m,
+            match (b.mpvpe_mm, m.mpvpe_mm) {
+                (Some(b), Some(m)) => format!("{b:.1} ({m:.1})"),
+                _ => "n/a".into(),
+            },
         );
     }
     s

@@ -1,7 +1,11 @@
-//! The skinned body we draw in GLB files: one smooth, closed, tapered capsule
-//! (elliptic cross-section) per body segment around the skeleton's rest pose,
-//! generated from the motion's own skeleton, so no licensed body model is
-//! involved.
+//! The skinned body we draw in GLB files and measure MPVPE on: one smooth,
+//! closed, tapered capsule (elliptic cross-section) per body segment around
+//! the skeleton's rest pose, generated from the motion's own skeleton, so no
+//! licensed body model is involved. Every skeleton that is not degenerate
+//! gets the same number of vertices and the same triangles (the rings of
+//! each capsule are counted on the default body), so two bodies' vertices
+//! correspond one to one; the skinning weights follow each body's own
+//! proportions.
 //!
 //! Skinning: each capsule belongs to the joint that rotates it (the thigh to
 //! the hip, the forearm to the elbow). Within a blend zone around each end
@@ -10,9 +14,9 @@
 //! knee or shoulder follow the same transform there and the joint bends
 //! without tearing. At most three influences, normalized to sum to 1.
 
-use glam::Vec3;
+use glam::{Quat, Vec3};
 
-use crate::skeleton::{JOINT_COUNT, Skeleton};
+use crate::skeleton::{JOINT_COUNT, PARENTS, ROTATED_JOINT_COUNT, Skeleton};
 
 /// Vertices around each ring.
 const RING_SEGMENTS: usize = 16;
@@ -231,13 +235,21 @@ const SEGMENTS: [Segment; 22] = [
 ];
 
 /// A skinned triangle mesh in the internal frame, bind pose = rest pose.
-pub(crate) struct BodyMesh {
-    pub(crate) positions: Vec<Vec3>,
-    pub(crate) normals: Vec<Vec3>,
-    /// Indices into the joints24 order (= `skin.joints` order).
-    pub(crate) joints: Vec<[u8; 4]>,
-    pub(crate) weights: Vec<[f32; 4]>,
-    pub(crate) indices: Vec<u32>,
+#[derive(Debug, Clone)]
+pub struct BodyMesh {
+    /// Vertices in the rest pose, metres.
+    pub positions: Vec<Vec3>,
+    /// Unit vertex normals in the rest pose.
+    pub normals: Vec<Vec3>,
+    /// Up to four joints per vertex, indices into the joints24 order (= the
+    /// GLB's `skin.joints` order); unused slots are 0 with weight 0.
+    pub joints: Vec<[u8; 4]>,
+    /// The joints' weights, summing to 1.
+    pub weights: Vec<[f32; 4]>,
+    /// Triangles, three vertex indices each.
+    pub indices: Vec<u32>,
+    /// Joint positions of the bind (rest) pose.
+    bind: [Vec3; JOINT_COUNT],
 }
 
 fn smoothstep(edge0: f32, edge1: f32, x: f32) -> f32 {
@@ -259,8 +271,9 @@ fn cross_section_axes(d: Vec3) -> (Vec3, Vec3) {
 }
 
 impl BodyMesh {
-    /// The body for `skeleton`'s rest pose.
-    pub(crate) fn new(skeleton: &Skeleton) -> Self {
+    /// The body for `skeleton`'s rest pose; empty (no vertices) for a
+    /// skeleton whose joints all coincide.
+    pub fn new(skeleton: &Skeleton) -> Self {
         let rest = skeleton.rest_positions();
         let scale = skeleton.size_factor();
         let mut mesh = BodyMesh {
@@ -269,15 +282,30 @@ impl BodyMesh {
             joints: Vec::new(),
             weights: Vec::new(),
             indices: Vec::new(),
+            bind: rest,
         };
+        // Ring counts come from the default body, so every body has the
+        // same vertices, only placed along its own bones.
+        let default_rest = Skeleton::default_body().rest_positions();
         for segment in &SEGMENTS {
-            mesh.add_segment(segment, &rest, scale);
+            let default_length = (default_rest[segment.end.0] + segment.end.1
+                - default_rest[segment.start.0]
+                - segment.start.1)
+                .length();
+            let body_rings = ((default_length / 0.025).ceil() as usize).clamp(3, 24);
+            mesh.add_segment(segment, &rest, scale, body_rings);
         }
         mesh.compute_normals();
         mesh
     }
 
-    fn add_segment(&mut self, s: &Segment, rest: &[Vec3; JOINT_COUNT], scale: f32) {
+    fn add_segment(
+        &mut self,
+        s: &Segment,
+        rest: &[Vec3; JOINT_COUNT],
+        scale: f32,
+        body_rings: usize,
+    ) {
         let start = rest[s.start.0] + s.start.1 * scale;
         let end = rest[s.end.0] + s.end.1 * scale;
         let axis = end - start;
@@ -296,7 +324,6 @@ impl BodyMesh {
             let phi = std::f32::consts::FRAC_PI_2 * (1.0 - i as f32 / (CAP_RINGS as f32 + 1.0));
             rings.push((start - d * (r0 * phi.sin()), r0 * phi.cos()));
         }
-        let body_rings = ((length / (0.025 * scale)).ceil() as usize).clamp(3, 24);
         for i in 0..=body_rings {
             let u = i as f32 / body_rings as f32;
             rings.push((start + axis * u, r0 + (r1 - r0) * u));
@@ -384,11 +411,99 @@ impl BodyMesh {
             .map(|n| n.try_normalize().unwrap_or(Vec3::Z))
             .collect();
     }
+
+    /// The vertices in a pose: `joints`, the joints' world positions, and
+    /// `global`, their global rotations (the palms turn with the wrists).
+    /// Linear blend skinning, as a glTF viewer draws the GLB: each joint
+    /// carries a vertex rigidly from the bind pose,
+    /// `v' = Σ w_j (p_j + R_j (v − b_j))`.
+    pub fn posed(
+        &self,
+        joints: &[Vec3; JOINT_COUNT],
+        global: &[Quat; ROTATED_JOINT_COUNT],
+    ) -> Vec<Vec3> {
+        let rotation = |j: usize| {
+            if j < ROTATED_JOINT_COUNT {
+                global[j]
+            } else {
+                global[PARENTS[j] as usize]
+            }
+        };
+        self.positions
+            .iter()
+            .zip(self.joints.iter().zip(&self.weights))
+            .map(|(&v, (js, ws))| {
+                js.iter()
+                    .zip(ws)
+                    .filter(|(_, w)| **w > 0.0)
+                    .map(|(&j, &w)| {
+                        let j = usize::from(j);
+                        (joints[j] + rotation(j) * (v - self.bind[j])) * w
+                    })
+                    .sum()
+            })
+            .collect()
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_body_has_the_same_vertices_and_triangles() {
+        let default = BodyMesh::new(&Skeleton::default_body());
+        let mut long_arms = Skeleton::scaled(1.6).expect("a valid height");
+        for j in [18, 19, 20, 21] {
+            long_arms.rest_offsets[j] *= 1.4;
+        }
+        for body in [Skeleton::scaled(1.95).expect("a valid height"), long_arms] {
+            let mesh = BodyMesh::new(&body);
+            assert_eq!(mesh.positions.len(), default.positions.len());
+            assert_eq!(mesh.indices, default.indices);
+        }
+    }
+
+    #[test]
+    fn the_rest_pose_moved_is_the_mesh_moved_and_a_bent_elbow_carries_the_forearm() {
+        let body = Skeleton::default_body();
+        let mesh = BodyMesh::new(&body);
+        let identity = [Quat::IDENTITY; ROTATED_JOINT_COUNT];
+        let shift = Vec3::new(0.3, -1.0, 0.2);
+        let rest = body.rest_positions();
+        let posed = mesh.posed(
+            &body.positions_from_global(rest[0] + shift, &identity),
+            &identity,
+        );
+        assert_eq!(posed.len(), mesh.positions.len());
+        for (a, b) in posed.iter().zip(&mesh.positions) {
+            assert!(a.distance(*b + shift) < 1e-5, "{a} vs {b}");
+        }
+        // The left elbow (18) bent 90° about z: its forearm and hand turn
+        // about the elbow; vertices it carries alone move rigidly with it.
+        let mut bent = identity;
+        let q = Quat::from_rotation_z(std::f32::consts::FRAC_PI_2);
+        for j in [18, 20] {
+            bent[j] = q;
+        }
+        let joints = body.positions_from_global(rest[0], &bent);
+        let posed = mesh.posed(&joints, &bent);
+        let mut rigid = 0;
+        for (i, v) in mesh.positions.iter().enumerate() {
+            if mesh.joints[i][0] == 18 && mesh.weights[i][0] == 1.0 {
+                let expected = rest[18] + q * (*v - rest[18]);
+                assert!(posed[i].distance(expected) < 1e-5);
+                rigid += 1;
+            } else if mesh.weights[i]
+                .iter()
+                .zip(mesh.joints[i])
+                .all(|(w, j)| *w == 0.0 || ![18, 20, 22].contains(&j))
+            {
+                assert!(posed[i].distance(*v) < 1e-5, "vertex {i} off the arm moved");
+            }
+        }
+        assert!(rigid > 50);
+    }
 
     #[test]
     fn weights_are_normalized_and_at_most_three() {
