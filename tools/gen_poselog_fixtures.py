@@ -29,14 +29,16 @@ FLIP = np.diag([1.0, -1.0, -1.0])  # GL <-> CV camera axes, R_cv = R_gl @ FLIP
 NS_PERM = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
 
-def trajectory(n, rate_hz, t0, seed):
-    """A handheld landscape capture: camera GL axes, ARKit y-up world."""
+def trajectory(n, rate_hz, t0, seed, pitch0=-0.25, portrait=False):
+    """A handheld capture: camera GL axes, ARKit y-up world; landscape with the
+    front camera on the left (ARKit's reference hold), or upright portrait
+    (camera x, the long axis, pointing down). pitch0 < 0 looks down."""
     rng = np.random.default_rng(seed)
     t = t0 + np.arange(n) / rate_hz
     s = np.arange(n) / rate_hz
     yaw = 0.6 * s + 0.1 * np.sin(1.3 * s)
-    pitch = -0.25 + 0.05 * np.sin(0.7 * s)
-    roll = 0.04 * np.sin(2.1 * s)
+    pitch = pitch0 + 0.05 * np.sin(0.7 * s)
+    roll = 0.04 * np.sin(2.1 * s) + (-np.pi / 2 if portrait else 0.0)
     rots = Rot.from_euler("YXZ", np.stack([yaw, pitch, roll], axis=1))
     pos = np.stack([np.sin(0.6 * s), 0.05 * np.sin(1.1 * s), 1.0 - np.cos(0.6 * s)], axis=1)
     pos += rng.normal(scale=1e-3, size=pos.shape)
@@ -143,7 +145,23 @@ def stray7():
     rows = [", ".join(f"{v:.9f}" for v in list(p[i]) + list(q[i])) for i in range(len(t))]
     write("stray7", "odometry.csv", "\n".join(rows))  # no final newline
     expected("stray7", "stray-scanner", "odometry.csv", t, r, p, 0.0,
-             {"gaps": 0, "warnings_contain": ["assumed 60 Hz"]})
+             {"gaps": 0, "warnings_contain": ["assumed 60 Hz"],
+              "conventions_contain": ["in CV camera axes converted to GL (stray 7-column, detected: "
+                                      "image-down points to world down in the CV reading on 100% of frames"]})
+
+
+def stray7_gl(name, seed, portrait):
+    """The oldest app releases wrote the raw ARKit quaternion (GL camera axes):
+    the parser must tell from the data (image-down, or in portrait the view
+    direction, toward the floor) and read it without the CV flip."""
+    t, r, p = trajectory(90, 60.0, 0.0, seed, pitch0=-0.5 if portrait else -0.25, portrait=portrait)
+    q = xyzw(r)
+    rows = [", ".join(f"{v:.9f}" for v in list(p[i]) + list(q[i])) for i in range(len(t))]
+    write(name, "odometry.csv", "\n".join(rows) + "\n")
+    cue = "the camera looks up in the CV reading" if portrait else "image-down points to world up in the CV reading"
+    expected(name, "stray-scanner", "odometry.csv", t, r, p, 0.0,
+             {"gaps": 0, "warnings_contain": ["assumed 60 Hz", "read as GL (ARKit) camera axes"],
+              "conventions_contain": ["read as GL (ARKit) camera axes", cue + " on 100% of frames"]})
 
 
 def stray9():
@@ -321,6 +339,8 @@ def fuzz_corpus():
         "ok_stray15.csv": stray15,
         "ok_stray9_crlf.csv": head_lines(fixture_text("stray9", "odometry.csv"), 5),
         "ok_stray7.csv": head_lines(fixture_text("stray7", "odometry.csv"), 4),
+        "ok_stray7_gl.csv": head_lines(fixture_text("stray7_gl", "odometry.csv"), 4),
+        "ok_stray7_gl_portrait.csv": head_lines(fixture_text("stray7_gl_portrait", "odometry.csv"), 4),
         "ok_arkit_data_logger.txt": adl,
         "ok_ios_logger.txt": ios,
         "ok_native.json": short_frames("native_camera", "capture.json", 3),
@@ -354,6 +374,8 @@ def main():
     native_object_jsonl()
     native_cv_inferred_unit()
     stray7()
+    stray7_gl("stray7_gl", 12, portrait=False)
+    stray7_gl("stray7_gl_portrait", 13, portrait=True)
     stray9()
     record3d_new_keys()
     polycam_corrected()

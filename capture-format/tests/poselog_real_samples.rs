@@ -240,6 +240,55 @@ fn stray_husseinhhameed_convention_is_flagged() {
     }
 }
 
+/// The real Stray rows cut down to the oldest 7-column layout (x..qw, no
+/// timestamps), which the parser reads by deciding the camera axes from the
+/// data: srivabhi22 (portrait, looking down) stays CV, decided from the view
+/// direction; Husseinhhameed, whose CV image-down points to world up, reads
+/// as GL, the same as the override gives.
+#[test]
+fn stray_rows_as_seven_columns_decide_the_camera_axes() {
+    for (rel, gl) in [
+        ("stray/odometry_srivabhi22_first40.csv", false),
+        ("stray/odometry_husseinhhameed.csv", true),
+    ] {
+        let Some(path) = sample(rel) else {
+            return;
+        };
+        let seven: String = table(&path)
+            .iter()
+            .map(|r| {
+                let pose: Vec<String> = r[2..9].iter().map(f64::to_string).collect();
+                pose.join(", ") + "\n"
+            })
+            .collect();
+        let input =
+            InputFiles::from_bytes("odometry.csv", seven.into_bytes(), &ZipLimits::default())
+                .unwrap();
+        let parsed = parse_pose_log(&input, None).unwrap();
+        let cue = if gl {
+            "read as GL (ARKit) camera axes (stray 7-column, detected: image-down points to world up"
+        } else {
+            "in CV camera axes converted to GL (stray 7-column, detected: the camera looks down"
+        };
+        assert!(
+            parsed.conventions.contains(cue),
+            "{rel}: {}",
+            parsed.conventions
+        );
+        if gl {
+            assert_landscape_upright(&parsed);
+        } else {
+            assert_portrait_upright(&parsed);
+        }
+        assert!(
+            !parsed
+                .warnings
+                .iter()
+                .any(|w| w.contains("image-down axis points"))
+        );
+    }
+}
+
 #[test]
 fn stray_folder_with_two_logs_is_ambiguous() {
     let Some(path) = sample("stray") else {

@@ -4,8 +4,10 @@
 
 use std::path::Path;
 
-use capture_format::poselog::PoseKind;
-use capture_format::{InputFiles, ParsedPoseLog, SourceWorld, ZipLimits, parse_pose_log};
+use capture_format::poselog::{CameraAxes, ParseOptions, PoseKind};
+use capture_format::{
+    InputFiles, ParsedPoseLog, SourceWorld, ZipLimits, parse_pose_log, parse_pose_log_with,
+};
 use glam::{DQuat, DVec3};
 use serde_json::Value;
 
@@ -127,7 +129,57 @@ fn check(name: &str) -> ParsedPoseLog {
             parsed.warnings
         );
     }
+    for needle in expected
+        .get("conventions_contain")
+        .and_then(Value::as_array)
+        .into_iter()
+        .flatten()
+    {
+        let needle = needle.as_str().unwrap();
+        assert!(
+            parsed.conventions.contains(needle),
+            "{name}: conventions {:?} do not contain {needle:?}",
+            parsed.conventions
+        );
+    }
     parsed
+}
+
+/// Parses a fixture's export with explicit options.
+fn parse_fixture(name: &str, camera_axes: Option<CameraAxes>) -> ParsedPoseLog {
+    let dir = Path::new(FIXTURES).join(name).join("export");
+    let input = InputFiles::from_path(&dir, &ZipLimits::default()).unwrap();
+    parse_pose_log_with(
+        &input,
+        &ParseOptions {
+            format: None,
+            camera_axes,
+        },
+    )
+    .unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// Largest errors of a parsed track against a fixture's truth: camera
+/// position (m), rotation (rad), and the position of a point 0.5 m in front
+/// of the camera (m), which is where a held object sits.
+fn max_errors(name: &str, parsed: &ParsedPoseLog) -> (f64, f64, f64) {
+    let path = Path::new(FIXTURES).join(name).join("expected.json");
+    let expected: Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
+    let frames = expected["frames"].as_array().unwrap();
+    assert_eq!(parsed.track.frames.len(), frames.len(), "{name}");
+    let ahead = DVec3::new(0.0, 0.0, -0.5);
+    let mut worst = (0.0f64, 0.0f64, 0.0f64);
+    for (got, want) in parsed.track.frames.iter().zip(frames) {
+        let p = vec_of(&want["p"]);
+        let p = DVec3::new(p[0], p[1], p[2]);
+        let q = vec_of(&want["q"]);
+        let q = DQuat::from_xyzw(q[0], q[1], q[2], q[3]).normalize();
+        let object = (got.pose.translation + got.pose.rotation * ahead - (p + q * ahead)).length();
+        worst.0 = worst.0.max((got.pose.translation - p).length());
+        worst.1 = worst.1.max(got.pose.rotation.angle_between(q));
+        worst.2 = worst.2.max(object);
+    }
+    worst
 }
 
 #[test]
@@ -162,6 +214,151 @@ fn native_cv_axes_and_inferred_nanoseconds() {
 fn stray_seven_columns_without_header_or_timestamps() {
     let parsed = check("stray7");
     assert!((parsed.native_rate_hz - 60.0).abs() < 1e-9);
+}
+
+#[test]
+fn stray_seven_columns_cv_is_detected_as_cv() {
+    let parsed = check("stray7");
+    assert!(!parsed.warnings.iter().any(|w| w.contains("camera axes")));
+    let (m, rad, object) = max_errors("stray7", &parsed);
+    assert!(
+        m < 1e-6 && rad < 1e-6 && object < 1e-6,
+        "{m} {rad} {object}"
+    );
+}
+
+#[test]
+fn stray_seven_columns_gl_landscape_is_detected() {
+    let parsed = check("stray7_gl");
+    let (m, rad, object) = max_errors("stray7_gl", &parsed);
+    assert!(
+        m < 1e-6 && rad < 1e-6 && object < 1e-6,
+        "{m} {rad} {object}"
+    );
+    // The decision replaces the generic image-down warning.
+    assert!(
+        !parsed
+            .warnings
+            .iter()
+            .any(|w| w.contains("image-down axis points"))
+    );
+}
+
+#[test]
+fn stray_seven_columns_gl_portrait_is_detected_from_the_view_direction() {
+    let parsed = check("stray7_gl_portrait");
+    let (m, rad, object) = max_errors("stray7_gl_portrait", &parsed);
+    assert!(
+        m < 1e-6 && rad < 1e-6 && object < 1e-6,
+        "{m} {rad} {object}"
+    );
+    assert!(
+        parsed
+            .conventions
+            .contains("image-down near horizontal (portrait)"),
+        "{}",
+        parsed.conventions
+    );
+}
+
+#[test]
+fn stray_seven_columns_override_forces_the_other_reading() {
+    // A GL file forced to CV is the old behaviour: 180° about camera x.
+    let forced = parse_fixture("stray7_gl", Some(CameraAxes::Cv));
+    assert!(forced.conventions.contains("caller override"));
+    assert!(!forced.warnings.iter().any(|w| w.contains("read as GL")));
+    let (m, rad, object) = max_errors("stray7_gl", &forced);
+    assert!(m < 1e-6, "positions are raw in both readings: {m}");
+    assert!((rad - std::f64::consts::PI).abs() < 1e-6, "{rad}");
+    // The point 0.5 m ahead lands 0.5 m behind the camera instead.
+    assert!((object - 1.0).abs() < 1e-6, "{object}");
+    // A CV file forced to GL.
+    let forced = parse_fixture("stray7", Some(CameraAxes::Gl));
+    assert!(
+        forced
+            .conventions
+            .contains("taken as GL camera axes (caller override)"),
+        "{}",
+        forced.conventions
+    );
+    let (_, rad, _) = max_errors("stray7", &forced);
+    assert!((rad - std::f64::consts::PI).abs() < 1e-6, "{rad}");
+    // Forcing the reading the data would pick changes nothing but the words.
+    let same = parse_fixture("stray7_gl", Some(CameraAxes::Gl));
+    let (m, rad, _) = max_errors("stray7_gl", &same);
+    assert!(m < 1e-6 && rad < 1e-6);
+}
+
+/// A portrait hold looking level has no vertical camera y or z axis: the
+/// data cannot tell the conventions apart, so the documented CV reading is
+/// kept and the report says why.
+#[test]
+fn stray_seven_columns_ambiguous_keeps_cv_with_a_warning() {
+    let mut text = String::new();
+    for i in 0..60 {
+        let yaw = i as f64 * 0.01;
+        // Upright portrait (camera x down), level view; CV file rotation.
+        let gl = DQuat::from_rotation_y(yaw) * DQuat::from_rotation_z(-std::f64::consts::FRAC_PI_2);
+        let q = gl * DQuat::from_xyzw(1.0, 0.0, 0.0, 0.0);
+        text += &format!(
+            "{}, 1.2, 0.3, {}, {}, {}, {}\n",
+            i as f64 * 0.01,
+            q.x,
+            q.y,
+            q.z,
+            q.w
+        );
+    }
+    let input =
+        InputFiles::from_bytes("odometry.csv", text.into_bytes(), &ZipLimits::default()).unwrap();
+    let parsed = parse_pose_log(&input, None).unwrap();
+    assert!(
+        parsed
+            .conventions
+            .contains("documented reading: the data did not decide"),
+        "{}",
+        parsed.conventions
+    );
+    let warning = parsed
+        .warnings
+        .iter()
+        .find(|w| w.contains("do not tell GL from CV"))
+        .unwrap_or_else(|| panic!("{:?}", parsed.warnings));
+    assert!(warning.contains("100% too close to level"), "{warning}");
+    for (i, frame) in parsed.track.frames.iter().enumerate() {
+        let q = DQuat::from_rotation_y(i as f64 * 0.01)
+            * DQuat::from_rotation_z(-std::f64::consts::FRAC_PI_2);
+        assert!(frame.pose.rotation.angle_between(q) < 1e-6);
+    }
+}
+
+/// 9- and 15-column files keep the documented CV reading even when their
+/// data look like GL: only the 7-column layout is decided from the data.
+#[test]
+fn stray_nine_columns_are_not_decided_from_the_data() {
+    let dir = Path::new(FIXTURES).join("stray7_gl/export/odometry.csv");
+    let seven = std::fs::read_to_string(dir).unwrap();
+    let mut text = "timestamp, frame, x, y, z, qx, qy, qz, qw\n".to_string();
+    for (i, line) in seven.lines().enumerate() {
+        text += &format!("{}, {i:06}, {line}\n", 100.0 + i as f64 / 60.0);
+    }
+    let input =
+        InputFiles::from_bytes("odometry.csv", text.into_bytes(), &ZipLimits::default()).unwrap();
+    let parsed = parse_pose_log(&input, None).unwrap();
+    assert!(
+        parsed
+            .conventions
+            .contains("in CV camera axes converted to GL, ")
+    );
+    assert!(!parsed.conventions.contains("7-column"));
+    assert!(
+        parsed
+            .warnings
+            .iter()
+            .any(|w| w.contains("image-down axis points"))
+    );
+    let (_, rad, _) = max_errors("stray7_gl", &parsed);
+    assert!((rad - std::f64::consts::PI).abs() < 1e-6, "{rad}");
 }
 
 #[test]

@@ -13,10 +13,17 @@
 //! odometry file (the last frame's K) is attached to every frame.
 //!
 //! Convention check: one real sample (Husseinhhameed) has its CV image-down
-//! axis pointing to world up. The parser keeps the documented CV reading and
-//! warns (see [`super::Source::finish`]); `ParseOptions::camera_axes` selects
-//! the other reading when the user knows the file holds unflipped GL
-//! rotations.
+//! axis pointing to world up. For the 9- and 15-column layouts the parser
+//! keeps the documented CV reading and warns (see [`super::Source::finish`]);
+//! `ParseOptions::camera_axes` selects the other reading when the user knows
+//! the file holds unflipped GL rotations.
+//!
+//! The 7-column layout comes from the oldest app releases, some of which
+//! wrote the raw ARKit (GL) quaternion, so there the convention is decided
+//! from the data (see [`vote_axes`]): ARKit's world is gravity-aligned, and a
+//! handheld phone's image-down axis, or in portrait its view direction,
+//! points toward the floor. Ambiguous data keep the documented CV reading
+//! with a warning; `ParseOptions::camera_axes` still overrides.
 
 use glam::{DQuat, DVec3};
 
@@ -26,10 +33,18 @@ use super::text::{
 use super::{CameraAxes, ParseOptions, ParsedPoseLog, PoseLogError, PoseLogFormat, Source};
 use crate::clean::{CleanOptions, RawPose, RawRotation, TimeUnit, clean};
 use crate::input::InputFiles;
-use crate::track::{Intrinsics, SourceWorld, TrackingState};
+use crate::track::{CameraFrame, Intrinsics, SourceWorld, TrackingState};
 
 /// The rate assumed for the 7-column layout, which has no timestamps.
 const ASSUMED_HZ: f64 = 60.0;
+
+/// A camera axis closer to horizontal than this (|sin elevation|, about 6°)
+/// says nothing about which way is down.
+const MIN_VERTICAL: f64 = 0.1;
+
+/// Share of frames that must agree before the 7-column convention is taken
+/// from the data rather than the documentation.
+const MIN_AGREEMENT: f64 = 0.75;
 
 /// Column positions of one layout.
 struct Columns {
@@ -187,7 +202,8 @@ pub(crate) fn parse(
         });
         Ok(())
     })?;
-    if columns.timestamp.is_none() {
+    let seven_columns = columns.timestamp.is_none();
+    if seven_columns {
         warnings.push(format!(
             "no timestamp column (the oldest Stray layout): assumed {ASSUMED_HZ} Hz"
         ));
@@ -200,30 +216,197 @@ pub(crate) fn parse(
             "intrinsics from {path} (the last frame's K) used for every frame"
         ));
     }
-    let cv = super::axes_are_cv(options, CameraAxes::Cv);
-    let cleaned = clean(
-        rows,
-        SourceWorld::ArkitGravity,
-        &CleanOptions {
-            file: file.to_string(),
-            time_unit: Some(TimeUnit::Seconds),
-            camera_axes_cv: cv,
-            file_order_is_time_order: true,
-            first_identity_is_valid: false,
-        },
-    )?;
-    let axes = if cv {
-        "quaternion qx,qy,qz,qw in CV camera axes converted to GL"
+    let clean_options = |cv: bool| CleanOptions {
+        file: file.to_string(),
+        time_unit: Some(TimeUnit::Seconds),
+        camera_axes_cv: cv,
+        file_order_is_time_order: true,
+        first_identity_is_valid: false,
+    };
+    let (cleaned, axes) = match options.camera_axes {
+        Some(forced) => {
+            let cv = forced == CameraAxes::Cv;
+            let cleaned = clean(rows, SourceWorld::ArkitGravity, &clean_options(cv))?;
+            let axes = if cv && !seven_columns {
+                // The documented reading: the wording 9/15-column reports always had.
+                "quaternion qx,qy,qz,qw in CV camera axes converted to GL".to_string()
+            } else if cv {
+                "quaternion qx,qy,qz,qw in CV camera axes converted to GL (caller override)"
+                    .to_string()
+            } else {
+                "quaternion qx,qy,qz,qw taken as GL camera axes (caller override)".to_string()
+            };
+            (cleaned, axes)
+        }
+        None if seven_columns => {
+            // Clean in the documented reading, then let the frames vote; the
+            // GL reading is cleaned again from the same rows so it is exactly
+            // what the override would give.
+            let as_cv = clean(
+                rows.clone(),
+                SourceWorld::ArkitGravity,
+                &clean_options(true),
+            )?;
+            let vote = vote_axes(&as_cv.track.frames);
+            match vote.decision() {
+                Some(CameraAxes::Gl) => {
+                    let evidence = vote.evidence(CameraAxes::Gl);
+                    warnings.push(format!(
+                        "stray 7-column: quaternions read as GL (ARKit) camera axes, not the \
+                         documented CV: {evidence} (set camera_axes to override)"
+                    ));
+                    let cleaned = clean(rows, SourceWorld::ArkitGravity, &clean_options(false))?;
+                    let axes = format!(
+                        "quaternion qx,qy,qz,qw read as GL (ARKit) camera axes (stray 7-column, \
+                         detected: {evidence})"
+                    );
+                    (cleaned, axes)
+                }
+                Some(CameraAxes::Cv) => {
+                    let axes = format!(
+                        "quaternion qx,qy,qz,qw in CV camera axes converted to GL (stray \
+                         7-column, detected: {})",
+                        vote.evidence(CameraAxes::Cv)
+                    );
+                    (as_cv, axes)
+                }
+                None => {
+                    warnings.push(format!(
+                        "stray 7-column: the data do not tell GL from CV camera axes ({}); kept \
+                         the documented CV reading (set camera_axes to override)",
+                        vote.summary()
+                    ));
+                    let axes = "quaternion qx,qy,qz,qw in CV camera axes converted to GL \
+                                (stray 7-column, documented reading: the data did not decide)"
+                        .to_string();
+                    (as_cv, axes)
+                }
+            }
+        }
+        None => {
+            let cleaned = clean(rows, SourceWorld::ArkitGravity, &clean_options(true))?;
+            let axes = "quaternion qx,qy,qz,qw in CV camera axes converted to GL".to_string();
+            (cleaned, axes)
+        }
+    };
+    let time = if seven_columns {
+        format!("no timestamps (frame index at {ASSUMED_HZ} Hz)")
     } else {
-        "quaternion qx,qy,qz,qw taken as GL camera axes (caller override)"
+        "seconds since boot".to_string()
     };
     let conventions = format!(
-        "camera-to-world, position x,y,z raw ARKit, {axes}, ARKit gravity world (+y up), \
-         seconds since boot"
+        "camera-to-world, position x,y,z raw ARKit, {axes}, ARKit gravity world (+y up), {time}"
     );
     let mut source = Source::camera(PoseLogFormat::StrayScanner, file, conventions);
     source.warnings = warnings;
     Ok(source.finish(cleaned))
+}
+
+/// How the frames of a track, read in the CV convention, vote on which
+/// camera-axis convention the file used.
+///
+/// The two readings differ by 180° about camera x (`R_gl = R_cv · F`), so
+/// world-down in camera axes is `(x, y, z)` in one and `(x, −y, −z)` in the
+/// other: camera x (vertical in portrait) cannot tell them apart, camera y
+/// (image-down is −y in GL) and z (the view is −z) can. Each frame votes with
+/// whichever of y and z is more vertical in it: in landscape the image-down
+/// axis should point to the floor; in portrait (y near horizontal) the camera
+/// should look toward the floor, as it does when filming a person or an
+/// object. Frames with both axes within [`MIN_VERTICAL`] of horizontal abstain.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct AxesVote {
+    frames: usize,
+    /// Image-down toward the floor in the CV reading (votes CV).
+    down_cv: usize,
+    /// Image-down toward the sky in the CV reading (votes GL).
+    down_gl: usize,
+    /// Looking toward the floor in the CV reading, y horizontal (votes CV).
+    view_cv: usize,
+    /// Looking toward the sky in the CV reading, y horizontal (votes GL).
+    view_gl: usize,
+}
+
+fn vote_axes(frames: &[CameraFrame]) -> AxesVote {
+    let mut vote = AxesVote {
+        frames: frames.len(),
+        ..AxesVote::default()
+    };
+    for frame in frames {
+        // World-down in the GL camera axes of the CV reading.
+        let down = frame.pose.rotation.conjugate() * DVec3::NEG_Y;
+        let (component, cv, gl) = if down.y.abs() >= down.z.abs() {
+            (down.y, &mut vote.down_cv, &mut vote.down_gl)
+        } else {
+            (down.z, &mut vote.view_cv, &mut vote.view_gl)
+        };
+        // Negative y: world-down is along GL image-down (−y); negative z:
+        // along the view (−z).
+        if component <= -MIN_VERTICAL {
+            *cv += 1;
+        } else if component >= MIN_VERTICAL {
+            *gl += 1;
+        }
+    }
+    vote
+}
+
+impl AxesVote {
+    /// The convention most frames agree on, if at least [`MIN_AGREEMENT`]
+    /// of them do.
+    fn decision(&self) -> Option<CameraAxes> {
+        let need = MIN_AGREEMENT * self.frames as f64;
+        if self.frames == 0 {
+            None
+        } else if (self.down_gl + self.view_gl) as f64 >= need {
+            Some(CameraAxes::Gl)
+        } else if (self.down_cv + self.view_cv) as f64 >= need {
+            Some(CameraAxes::Cv)
+        } else {
+            None
+        }
+    }
+
+    fn percent(&self, count: usize) -> String {
+        format!("{:.0}%", 100.0 * count as f64 / self.frames.max(1) as f64)
+    }
+
+    /// Why `axes` won, in words.
+    fn evidence(&self, axes: CameraAxes) -> String {
+        let (down, view, direction) = match axes {
+            CameraAxes::Gl => (self.down_gl, self.view_gl, "up"),
+            CameraAxes::Cv => (self.down_cv, self.view_cv, "down"),
+        };
+        let mut parts = Vec::new();
+        if down > 0 {
+            parts.push(format!(
+                "image-down points to world {direction} in the CV reading on {} of frames",
+                self.percent(down)
+            ));
+        }
+        if view > 0 {
+            parts.push(format!(
+                "the camera looks {direction} in the CV reading on {} of frames held with \
+                 image-down near horizontal (portrait)",
+                self.percent(view)
+            ));
+        }
+        parts.join(" and ")
+    }
+
+    /// Every count, for the ambiguous case.
+    fn summary(&self) -> String {
+        let abstained = self.frames - self.down_cv - self.down_gl - self.view_cv - self.view_gl;
+        format!(
+            "in the CV reading image-down points to world down on {} and up on {} of frames, \
+             the camera looks down on {} and up on {} (image-down near horizontal), {} too \
+             close to level to tell",
+            self.percent(self.down_cv),
+            self.percent(self.down_gl),
+            self.percent(self.view_cv),
+            self.percent(self.view_gl),
+            self.percent(abstained)
+        )
+    }
 }
 
 /// `camera_matrix.csv` beside the odometry file: the exact name, or a
