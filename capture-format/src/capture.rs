@@ -21,16 +21,18 @@
 //! object moving at constant velocity is reproduced exactly. Output times
 //! start at each segment's first source frame and step by `1 / fps`.
 
+use std::borrow::Cow;
 use std::ops::Range;
 
 use glam::DVec3;
 
 use crate::floor::{
-    FloorError, GravityError, gravity_warnings, lowest_vertex_z, resolve_floor, resolve_gravity,
+    FloorError, Gravity, GravityError, GravityEvidence, GravityMethod, ObjectUp,
+    camera_up_estimate, gravity_warnings, lowest_vertex_z, resolve_floor, resolve_gravity,
 };
 use crate::geometry::RigidPose;
 use crate::input::InputFiles;
-use crate::mesh::{MeshError, MeshOptions, load_mesh};
+use crate::mesh::{MeshError, MeshFrame, MeshOptions, UpAxis, UpAxisSource, load_mesh};
 use crate::object::{ObjectMesh, ObjectTrack, SYNTHESIS_FPS, TrackSegment};
 use crate::offset::{OffsetError, RigOffset, parse_rig_offset};
 use crate::poselog::{ParsedPoseLog, PoseKind, PoseLogError, PoseLogFormat, parse_pose_log};
@@ -42,6 +44,11 @@ const BELOW_FLOOR_TOLERANCE_M: f64 = 0.05;
 /// Vertices sampled per frame for the below-floor check (a stride over the
 /// mesh keeps it cheap on 250k-vertex meshes and long captures).
 const FLOOR_CHECK_VERTICES: usize = 1024;
+/// The object counts as resting where it stays this long within
+/// [`REST_MAX_TRANSLATION_M`] and [`REST_MAX_ROTATION_RAD`], seconds.
+const REST_WINDOW_S: f64 = 0.3;
+const REST_MAX_TRANSLATION_M: f64 = 0.01;
+const REST_MAX_ROTATION_RAD: f64 = 0.0175;
 
 /// Options for [`build_capture`] and [`load_capture`].
 #[derive(Debug, Clone, PartialEq)]
@@ -82,7 +89,8 @@ impl Default for CaptureOptions {
 pub struct Capture {
     /// Object-to-world poses in the internal frame at [`CaptureOptions::fps`].
     pub track: ObjectTrack,
-    /// The object's mesh in its own frame (metres, z up).
+    /// The object's mesh in its own frame (metres, z up), re-expressed from
+    /// its file as [`CaptureReport::mesh_frame`] says.
     pub mesh: ObjectMesh,
     /// What was detected, assumed and dropped.
     pub report: CaptureReport,
@@ -172,8 +180,9 @@ pub enum CaptureError {
 }
 
 /// Reads a pose log, a mesh and an optional rig offset file, then runs
-/// [`build_capture`]. Mesh warnings are repeated in the report's warnings
-/// with a `mesh: ` prefix.
+/// [`build_capture`] and re-expresses the mesh in the frame it decided.
+/// Mesh warnings are repeated in the report's warnings with a `mesh: `
+/// prefix.
 pub fn load_capture(
     pose_input: &InputFiles,
     mesh_name: &str,
@@ -182,9 +191,16 @@ pub fn load_capture(
     opts: &CaptureOptions,
 ) -> Result<Capture, CaptureError> {
     let pose_log = parse_pose_log(pose_input, opts.format)?;
-    let (mesh, mesh_report) = load_mesh(mesh_name, mesh_bytes, &opts.mesh)?;
+    let (mut mesh, mut mesh_report) = load_mesh(mesh_name, mesh_bytes, &opts.mesh)?;
     let offset = offset_json.map(parse_rig_offset).transpose()?;
-    let (track, mut report) = build_capture(&pose_log, &mesh, offset.as_ref(), opts)?;
+    let (track, mut report) =
+        build_capture(&pose_log, &mesh, mesh_report.frame(), offset.as_ref(), opts)?;
+    if report.mesh_frame != mesh_report.frame() {
+        mesh_report
+            .up_axis
+            .reexpress(report.mesh_frame.up_axis, &mut mesh.vertices);
+        mesh_report.reexpress(&mesh, report.mesh_frame);
+    }
     report
         .warnings
         .extend(mesh_report.warnings.iter().map(|w| format!("mesh: {w}")));
@@ -226,9 +242,18 @@ fn check_options(opts: &CaptureOptions) -> Result<(), CaptureError> {
 /// decision. `offset` is `T_obj_cam`; without one the documented default
 /// ([`RigOffset::assumed_default`]) is used and the report's first warning
 /// starts with `NO RIG OFFSET GIVEN`. Object-pose logs skip the offset.
+///
+/// `mesh` is in the internal object frame, re-expressed from its file as
+/// `mesh_frame` says ([`MeshFrame::INTERNAL`] for a mesh built in code). The
+/// offset and a native object track refer to the file's frame, so the poses
+/// are carried over: `T_W_O = T_W_file · R_obj_file⁻¹`, and the world
+/// geometry is the file's whatever the up axis. An assumed up axis is
+/// checked against the object at rest; the report's `mesh_frame` says which
+/// was used (re-express the mesh with it, as [`load_capture`] does).
 pub fn build_capture(
     pose_log: &ParsedPoseLog,
     mesh: &ObjectMesh,
+    mesh_frame: MeshFrame,
     offset: Option<&RigOffset>,
     opts: &CaptureOptions,
 ) -> Result<(ObjectTrack, CaptureReport), CaptureError> {
@@ -248,30 +273,11 @@ pub fn build_capture(
     }
     let mut warnings = Vec::new();
 
-    // 1. Object poses in the source world.
+    // 1. Object poses in the source world, in the mesh file's frame.
     let is_camera = pose_log.kind == PoseKind::Camera;
-    let offset_used = match (is_camera, offset) {
-        (true, Some(offset)) => offset.clone(),
-        (true, None) => {
-            warnings.push(
-                "NO RIG OFFSET GIVEN: assumed the phone camera sits at the object origin with its axes along the object axes (T_obj_cam = identity); the object track is the camera track and is wrong unless the mesh was made in the phone's frame. Measure or calibrate the offset (docs/capturing.md)".to_string(),
-            );
-            RigOffset::assumed_default()
-        }
-        (false, given) => {
-            if given.is_some() {
-                warnings.push(
-                    "rig offset ignored: the pose log already holds object poses".to_string(),
-                );
-            }
-            RigOffset {
-                obj_from_cam: RigidPose::IDENTITY,
-                ..RigOffset::assumed_default()
-            }
-        }
-    };
+    let offset_used = offset_to_use(is_camera, offset, &mut warnings);
     let cam_from_obj = offset_used.obj_from_cam.inverse();
-    let world_poses: Vec<RigidPose> = frames
+    let file_poses: Vec<RigidPose> = frames
         .iter()
         .map(|f| {
             if is_camera {
@@ -282,25 +288,8 @@ pub fn build_capture(
         })
         .collect();
 
-    // 2. Gravity.
-    let camera_poses: Option<Vec<RigidPose>> =
-        is_camera.then(|| frames.iter().map(|f| f.pose).collect());
-    let gravity = resolve_gravity(
-        pose_log.track.world,
-        opts.up,
-        pose_log.up_hint,
-        camera_poses.as_deref(),
-    )
-    .map_err(|source| CaptureError::Gravity {
-        file: file(),
-        source,
-    })?;
-    warnings.extend(gravity_warnings(&gravity));
-    let rotate = RigidPose::new(gravity.world_to_zup, DVec3::ZERO);
-    let zup_poses: Vec<RigidPose> = world_poses.iter().map(|p| rotate.mul(p)).collect();
-
-    // 3. Segments (short gaps bridged), then the floor, placed under the
-    //    first frame of the first segment that will be output.
+    // 2. Segments (short gaps bridged); the first one that will be output
+    //    holds the frames the floor and the object's rest are taken from.
     let times: Vec<f64> = frames.iter().map(|f| f.time_s).collect();
     let segments = bridge_short_gaps(
         &checked_segments(pose_log)?,
@@ -315,11 +304,75 @@ pub fn build_capture(
         .iter()
         .find(|(range, _)| is_usable(range))
         .map_or(0, |(range, _)| range.start);
+
+    // 3. Gravity, with the object's testimony when it is placed by a real
+    //    offset (or object poses) and has a real mesh; then the mesh frame.
+    let object_placed = (!is_camera || offset.is_some()) && !mesh.faces.is_empty();
+    let still = object_placed
+        .then(|| rest_frame(&times, &file_poses, first_used))
+        .flatten();
+    let rest = object_placed.then(|| still.unwrap_or(first_used));
+    let camera_poses: Option<Vec<RigidPose>> =
+        is_camera.then(|| frames.iter().map(|f| f.pose).collect());
+    let gravity_for = |frame: MeshFrame| {
+        let object = rest.map(|k| ObjectUp {
+            up: file_poses[k].rotation * file_up_vector(frame.up_axis),
+            time_s: times[k],
+        });
+        let evidence = GravityEvidence {
+            given: opts.up,
+            hint: pose_log.up_hint,
+            object,
+            camera_poses: camera_poses.as_deref(),
+        };
+        resolve_gravity(pose_log.track.world, &evidence).map_err(|source| CaptureError::Gravity {
+            file: file(),
+            source,
+        })
+    };
+    let mut gravity = gravity_for(mesh_frame)?;
+    let mut frame_used = mesh_frame;
+    if let Some(k) = rest.filter(|_| mesh_frame.source == UpAxisSource::Assumed) {
+        let reference = reference_up(&gravity, camera_poses.as_deref());
+        match reference.map(|up| detect_up_axis(&file_poses[k], up)) {
+            Some(Some(axis)) => {
+                frame_used = MeshFrame {
+                    up_axis: axis,
+                    source: UpAxisSource::DetectedAtRest,
+                };
+                if axis != mesh_frame.up_axis {
+                    gravity = gravity_for(frame_used)?;
+                }
+            }
+            Some(None) => warnings.push(format!(
+                "neither the mesh's +y nor its +z axis points up while the object rests at {:.2} s: kept +{} up (it does not change where the object is, only its own frame); pass mesh_up if the object was lying down",
+                times[k],
+                mesh_frame.up_axis.name()
+            )),
+            None => {}
+        }
+    }
+    if still.is_none() && matches!(gravity.method, GravityMethod::ObjectAtRest { .. }) {
+        warnings.push(format!(
+            "the object never stays still for {REST_WINDOW_S} s: up is taken from it at its first frame, {:.2} s, as the floor is",
+            times[first_used]
+        ));
+    }
+    warnings.extend(gravity_warnings(&gravity));
+    let mesh = reexpressed(mesh, mesh_frame.up_axis, frame_used.up_axis);
+    let obj_from_file = RigidPose::new(frame_used.up_axis.object_from_file(), DVec3::ZERO);
+    let rotate = RigidPose::new(gravity.world_to_zup, DVec3::ZERO);
+    let zup_poses: Vec<RigidPose> = file_poses
+        .iter()
+        .map(|p| rotate.mul(&carried(p, &obj_from_file, frame_used)))
+        .collect();
+
+    // 4. The floor, placed under the first frame that will be output.
     let floor = resolve_floor(
         opts.floor_height,
         &pose_log.floor_heights,
         &zup_poses[first_used],
-        mesh,
+        &mesh,
     )
     .map_err(|source| CaptureError::Floor {
         file: file(),
@@ -330,7 +383,7 @@ pub fn build_capture(
         .map(|p| RigidPose::new(p.rotation, p.translation - DVec3::Z * floor.height_m))
         .collect();
 
-    // 4. Resample each segment.
+    // 5. Resample each segment.
     let bridged_total: usize = segments.iter().map(|(_, n)| n).sum();
     if bridged_total > 0 {
         warnings.push(format!(
@@ -379,7 +432,7 @@ pub fn build_capture(
             fps: opts.fps,
         });
     }
-    warnings.extend(below_floor_warning(mesh, &track_segments, opts.fps));
+    warnings.extend(below_floor_warning(&mesh, &track_segments, opts.fps));
     warnings.extend(pose_log.warnings.iter().cloned());
 
     let report = CaptureReport {
@@ -404,6 +457,7 @@ pub fn build_capture(
             obj_from_cam: offset_used.obj_from_cam,
             mesh: offset_used.mesh.clone(),
         },
+        mesh_frame: frame_used,
         mesh: None,
         fps: opts.fps,
         warnings,
@@ -415,6 +469,107 @@ pub fn build_capture(
         },
         report,
     ))
+}
+
+/// The offset given, the documented default (with the warning every user
+/// must see), or the identity for logs that already hold object poses.
+fn offset_to_use(
+    is_camera: bool,
+    offset: Option<&RigOffset>,
+    warnings: &mut Vec<String>,
+) -> RigOffset {
+    match (is_camera, offset) {
+        (true, Some(offset)) => offset.clone(),
+        (true, None) => {
+            warnings.push(
+                "NO RIG OFFSET GIVEN: assumed the phone camera sits at the object origin with its axes along the object axes (T_obj_cam = identity); the object track is the camera track and is wrong unless the mesh was made in the phone's frame. Measure or calibrate the offset (docs/capturing.md)".to_string(),
+            );
+            RigOffset::assumed_default()
+        }
+        (false, given) => {
+            if given.is_some() {
+                warnings.push(
+                    "rig offset ignored: the pose log already holds object poses".to_string(),
+                );
+            }
+            RigOffset {
+                obj_from_cam: RigidPose::IDENTITY,
+                ..RigOffset::assumed_default()
+            }
+        }
+    }
+}
+
+/// `T_W_file · R_obj_file⁻¹`; untouched for a z-up file, so those tracks stay
+/// bit for bit what they were.
+fn carried(file_pose: &RigidPose, obj_from_file: &RigidPose, frame: MeshFrame) -> RigidPose {
+    match frame.up_axis {
+        UpAxis::Z => *file_pose,
+        UpAxis::Y => file_pose.mul(&obj_from_file.inverse()),
+    }
+}
+
+/// The file axis that `axis` names, in file coordinates.
+fn file_up_vector(axis: UpAxis) -> DVec3 {
+    match axis {
+        UpAxis::Y => DVec3::Y,
+        UpAxis::Z => DVec3::Z,
+    }
+}
+
+/// The mesh re-expressed from the `from` to the `to` reading of its file.
+fn reexpressed(mesh: &ObjectMesh, from: UpAxis, to: UpAxis) -> Cow<'_, ObjectMesh> {
+    if from == to {
+        return Cow::Borrowed(mesh);
+    }
+    let mut moved = mesh.clone();
+    from.reexpress(to, &mut moved.vertices);
+    Cow::Owned(moved)
+}
+
+/// Up in the source world that the mesh's axes are judged against: the
+/// decided gravity, unless it came from the object itself (circular), in
+/// which case the cameras' own estimate.
+fn reference_up(gravity: &Gravity, camera_poses: Option<&[RigidPose]>) -> Option<DVec3> {
+    match gravity.method {
+        GravityMethod::ObjectAtRest { .. } => camera_poses.and_then(camera_up_estimate),
+        _ => Some(gravity.up_source),
+    }
+}
+
+/// Which of the file's +y and +z axes points up (within 45°) at rest.
+fn detect_up_axis(rest_pose: &RigidPose, up: DVec3) -> Option<UpAxis> {
+    let lean = |axis: UpAxis| (rest_pose.rotation * file_up_vector(axis)).dot(up);
+    let (y, z) = (lean(UpAxis::Y), lean(UpAxis::Z));
+    let (axis, cos) = if z > y {
+        (UpAxis::Z, z)
+    } else {
+        (UpAxis::Y, y)
+    };
+    (cos >= std::f64::consts::FRAC_1_SQRT_2).then_some(axis)
+}
+
+/// The frame the object rests in: the first frame from `first` on where it
+/// stays still for [`REST_WINDOW_S`] (usually `first` itself: captures start
+/// with the object standing); `None` when it never does.
+fn rest_frame(times: &[f64], poses: &[RigidPose], first: usize) -> Option<usize> {
+    let still_from = |start: usize| {
+        let origin = &poses[start];
+        let mut end = start;
+        for k in start..poses.len() {
+            if times[k] - times[start] > REST_WINDOW_S {
+                break;
+            }
+            let moved = (poses[k].translation - origin.translation).length();
+            let turned = poses[k].rotation.angle_between(origin.rotation);
+            if moved > REST_MAX_TRANSLATION_M || turned > REST_MAX_ROTATION_RAD {
+                return false;
+            }
+            end = k;
+        }
+        times[end] - times[start] >= REST_WINDOW_S * 0.99
+    };
+    (first..poses.len()).find(|&k| still_from(k))
 }
 
 /// The parsed log's segments, or the whole track as one when it has none;

@@ -4,8 +4,12 @@
 //! Gravity, in order of preference: an up vector given by the caller; the
 //! source world's own definition (ARKit gravity worlds are exactly +y up,
 //! z-up worlds are already right); a hint from the parser; and for worlds
-//! without gravity (Record3D's first-camera world) a crude estimate, the
-//! mean "image-up" axis (+y of the GL camera) of a handheld capture. The
+//! without gravity (Record3D's first-camera world) the object itself: when a
+//! mesh and a rig offset place it, the mesh's up axis at rest is the world's
+//! up (a phone strapped to an object is tilted by its mount, the object
+//! standing on the floor is not). Only without that, a crude estimate: the
+//! mean "image-up" axis (+y of the GL camera) of a handheld capture, which is
+//! also computed beside the object's answer to warn when the two disagree. The
 //! world is turned by the shortest rotation taking up to +z, so an ARKit
 //! world gets exactly `(x, y, z)_zup = (x, -z, y)_yup` and the heading is
 //! otherwise left alone.
@@ -24,6 +28,9 @@ use crate::track::SourceWorld;
 
 /// Below this, the mean camera up axis is too scattered to trust.
 const MIN_UP_CONCENTRATION: f64 = 0.5;
+/// The object's up and the camera's estimate may differ this much, degrees,
+/// before the report warns.
+const MAX_UP_DISAGREEMENT_DEG: f64 = 3.0;
 
 /// How the up direction was decided.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,6 +43,14 @@ pub enum GravityMethod {
     AlreadyZUp,
     /// An up direction the pose-log parser found in the files.
     ParserHint,
+    /// The mesh's up axis while the object rests, placed in the world by the
+    /// rig offset (or by a native object track).
+    ObjectAtRest {
+        /// When the object was at rest, seconds from the first kept frame.
+        time_s: f64,
+        /// Angle to the camera image-up estimate, degrees, when there was one.
+        camera_disagreement_deg: Option<f64>,
+    },
     /// Estimated from the mean camera image-up axis. `concentration` is the
     /// length of that mean (1 = the axis never moved, 0 = no preferred
     /// direction); `x_concentration` is the same for the camera x axis, which
@@ -56,6 +71,7 @@ impl GravityMethod {
             GravityMethod::ArkitGravity => "arkit_gravity",
             GravityMethod::AlreadyZUp => "already_z_up",
             GravityMethod::ParserHint => "parser_hint",
+            GravityMethod::ObjectAtRest { .. } => "object_at_rest",
             GravityMethod::CameraUpAxis { .. } => "camera_up_axis_estimate",
         }
     }
@@ -91,6 +107,16 @@ pub enum GravityError {
     CannotEstimate,
 }
 
+/// The object's testimony about gravity: its mesh up axis in the source
+/// world at a frame where it rests.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObjectUp {
+    /// The mesh's up axis in the source world (any length but zero).
+    pub up: DVec3,
+    /// When, seconds from the first kept frame.
+    pub time_s: f64,
+}
+
 fn checked_up(up: DVec3, origin: &'static str) -> Result<DVec3, GravityError> {
     if !up.is_finite() || up.length() < 1e-9 {
         return Err(GravityError::InvalidUp {
@@ -101,16 +127,33 @@ fn checked_up(up: DVec3, origin: &'static str) -> Result<DVec3, GravityError> {
     Ok(up.normalize())
 }
 
+/// What [`resolve_gravity`] may use, besides the world's own definition.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GravityEvidence<'a> {
+    /// An up vector the caller gave.
+    pub given: Option<DVec3>,
+    /// An up vector the parser found.
+    pub hint: Option<DVec3>,
+    /// The object's up at rest ([`ObjectUp`]), when a mesh and an offset (or
+    /// object poses) place it.
+    pub object: Option<ObjectUp>,
+    /// GL-axes camera-to-world poses, when the log has cameras.
+    pub camera_poses: Option<&'a [RigidPose]>,
+}
+
 /// Decides the up direction of `world`: `given` wins, then a parser `hint`
-/// that differs from the world's own up, then the world's own up, then an
-/// estimate from `camera_poses` (GL-axes camera-to-world, when the log has
-/// cameras rather than object poses).
+/// that differs from the world's own up, then the world's own up, then the
+/// object at rest, then an estimate from the camera poses.
 pub fn resolve_gravity(
     world: SourceWorld,
-    given: Option<DVec3>,
-    hint: Option<DVec3>,
-    camera_poses: Option<&[RigidPose]>,
+    evidence: &GravityEvidence<'_>,
 ) -> Result<Gravity, GravityError> {
+    let GravityEvidence {
+        given,
+        hint,
+        object,
+        camera_poses,
+    } = *evidence;
     let world_default = match world {
         SourceWorld::ArkitGravity => Some((GravityMethod::ArkitGravity, DVec3::Y)),
         SourceWorld::ZUp => Some((GravityMethod::AlreadyZUp, DVec3::Z)),
@@ -135,8 +178,12 @@ pub fn resolve_gravity(
         }
         (None, None, Some(default)) => default,
         (None, None, None) => {
-            let poses = camera_poses.ok_or(GravityError::CannotEstimate)?;
-            estimate_up(poses).ok_or(GravityError::CannotEstimate)?
+            let camera = camera_poses.and_then(estimate_up);
+            match (object, camera) {
+                (Some(object), camera) => object_at_rest(object, camera.map(|(_, up)| up))?,
+                (None, Some(camera)) => camera,
+                (None, None) => return Err(GravityError::CannotEstimate),
+            }
         }
     };
     Ok(Gravity {
@@ -144,6 +191,26 @@ pub fn resolve_gravity(
         up_source: up,
         world_to_zup: DQuat::from_rotation_arc(up, DVec3::Z),
     })
+}
+
+fn object_at_rest(
+    object: ObjectUp,
+    camera_up: Option<DVec3>,
+) -> Result<(GravityMethod, DVec3), GravityError> {
+    let up = checked_up(object.up, "object at rest")?;
+    let camera_disagreement_deg = camera_up.map(|c| c.dot(up).clamp(-1.0, 1.0).acos().to_degrees());
+    Ok((
+        GravityMethod::ObjectAtRest {
+            time_s: object.time_s,
+            camera_disagreement_deg,
+        },
+        up,
+    ))
+}
+
+/// The cameras' image-up estimate of up in the source world, unit length.
+pub(crate) fn camera_up_estimate(poses: &[RigidPose]) -> Option<DVec3> {
+    estimate_up(poses).map(|(_, up)| up)
 }
 
 /// The mean camera +y ("image up" in landscape) axis in the world, as the up
@@ -171,6 +238,18 @@ fn estimate_up(poses: &[RigidPose]) -> Option<(GravityMethod, DVec3)> {
 
 /// Warnings a user should see about a gravity decision.
 pub fn gravity_warnings(gravity: &Gravity) -> Vec<String> {
+    if let GravityMethod::ObjectAtRest {
+        time_s,
+        camera_disagreement_deg: Some(angle),
+    } = gravity.method
+    {
+        return (angle > MAX_UP_DISAGREEMENT_DEG)
+            .then(|| format!(
+                "up taken from the object at rest ({time_s:.2} s) is {angle:.1}° from the camera's image-up estimate: fine for a tilted mount, but if the object was not standing upright then, or the rig offset is wrong, pass an up vector"
+            ))
+            .into_iter()
+            .collect();
+    }
     let GravityMethod::CameraUpAxis {
         concentration,
         x_concentration,
@@ -295,7 +374,7 @@ mod tests {
 
     #[test]
     fn arkit_world_uses_the_fixed_y_to_z_rotation() {
-        let g = resolve_gravity(SourceWorld::ArkitGravity, None, None, None).unwrap();
+        let g = resolve_gravity(SourceWorld::ArkitGravity, &GravityEvidence::default()).unwrap();
         assert_eq!(g.method, GravityMethod::ArkitGravity);
         let p = g.world_to_zup * DVec3::new(1.0, 2.0, 3.0);
         assert!((p - DVec3::new(1.0, -3.0, 2.0)).length() < 1e-12);
@@ -315,17 +394,75 @@ mod tests {
                 RigidPose::new(yaw * tilt, DVec3::ZERO)
             })
             .collect();
-        let g = resolve_gravity(SourceWorld::FirstCamera, None, None, Some(&poses)).unwrap();
+        let g = resolve_gravity(
+            SourceWorld::FirstCamera,
+            &GravityEvidence {
+                camera_poses: Some(&poses),
+                ..GravityEvidence::default()
+            },
+        )
+        .unwrap();
         assert!((g.up_source - true_up).length() < 1e-9);
         assert!((g.world_to_zup * true_up - DVec3::Z).length() < 1e-9);
         assert_eq!(gravity_warnings(&g).len(), 1);
     }
 
     #[test]
+    fn first_camera_world_takes_up_from_the_object_and_measures_the_camera_against_it() {
+        // A camera rolled 12° about its view axis by its mount, turning a
+        // little about the true up: its image-up mean is 12° off, the object
+        // is exact. (A full turn would average the roll away.)
+        let true_up = DQuat::from_rotation_x(0.2) * DVec3::Y;
+        let mount = DQuat::from_rotation_z(12f64.to_radians());
+        let poses: Vec<RigidPose> = (0..50)
+            .map(|k| {
+                let yaw = DQuat::from_axis_angle(true_up, k as f64 * 0.002);
+                RigidPose::new(yaw * DQuat::from_rotation_x(0.2) * mount, DVec3::ZERO)
+            })
+            .collect();
+        let evidence = GravityEvidence {
+            object: Some(ObjectUp {
+                up: true_up * 2.0,
+                time_s: 0.5,
+            }),
+            camera_poses: Some(&poses),
+            ..GravityEvidence::default()
+        };
+        let g = resolve_gravity(SourceWorld::FirstCamera, &evidence).unwrap();
+        assert!((g.up_source - true_up).length() < 1e-12);
+        let GravityMethod::ObjectAtRest {
+            time_s,
+            camera_disagreement_deg: Some(angle),
+        } = g.method
+        else {
+            panic!("{:?}", g.method);
+        };
+        assert_eq!(time_s, 0.5);
+        assert!((angle - 12.0).abs() < 0.1, "{angle}");
+        assert_eq!(g.method.name(), "object_at_rest");
+        let warnings = gravity_warnings(&g);
+        assert!(
+            warnings.len() == 1 && warnings[0].contains("12.0°"),
+            "{warnings:?}"
+        );
+        // A gravity world keeps its own up, whatever the object says.
+        let arkit = resolve_gravity(SourceWorld::ArkitGravity, &evidence).unwrap();
+        assert_eq!(arkit.method, GravityMethod::ArkitGravity);
+    }
+
+    #[test]
     fn first_camera_world_without_cameras_cannot_be_estimated() {
-        let err = resolve_gravity(SourceWorld::FirstCamera, None, None, None).unwrap_err();
+        let err =
+            resolve_gravity(SourceWorld::FirstCamera, &GravityEvidence::default()).unwrap_err();
         assert!(matches!(err, GravityError::CannotEstimate));
-        let err = resolve_gravity(SourceWorld::ZUp, Some(DVec3::ZERO), None, None).unwrap_err();
+        let err = resolve_gravity(
+            SourceWorld::ZUp,
+            &GravityEvidence {
+                given: Some(DVec3::ZERO),
+                ..GravityEvidence::default()
+            },
+        )
+        .unwrap_err();
         assert!(matches!(err, GravityError::InvalidUp { .. }));
     }
 

@@ -36,7 +36,9 @@ pub mod track_export;
 pub use capture::{Capture, CaptureError, CaptureOptions, build_capture, load_capture};
 pub use geometry::RigidPose;
 pub use input::{InputError, InputFile, InputFiles, ZipLimits};
-pub use mesh::{MeshError, MeshOptions, MeshReport, MeshUnit, UpAxis, load_mesh};
+pub use mesh::{
+    MeshError, MeshFrame, MeshOptions, MeshReport, MeshUnit, UpAxis, UpAxisSource, load_mesh,
+};
 pub use object::{ObjectMesh, ObjectTrack, SYNTHESIS_FPS, TrackSegment};
 pub use offset::{Calibration, OffsetError, RigOffset, calibrate_offset, parse_rig_offset};
 pub use poselog::{

@@ -9,7 +9,7 @@ use serde::Serialize;
 use crate::clean::{DroppedFrames, Gap, TimeUnit};
 use crate::floor::{Floor, FloorMethod, Gravity, GravityMethod};
 use crate::geometry::RigidPose;
-use crate::mesh::{MeshReport, UnitSource, UpAxis};
+use crate::mesh::{MeshFrame, MeshReport, UnitSource};
 use crate::offset::OffsetSource;
 use crate::poselog::{PoseKind, PoseLogFormat};
 
@@ -79,6 +79,8 @@ pub struct CaptureReport {
     pub floor: Floor,
     /// The rig offset used.
     pub offset: OffsetReport,
+    /// How the mesh was re-expressed from its file (the up axis used).
+    pub mesh_frame: MeshFrame,
     /// The mesh, when it was loaded from a file.
     pub mesh: Option<MeshReport>,
     /// Output frames per second.
@@ -145,6 +147,10 @@ struct GravityWire {
     up_in_source_world: [f64; 3],
     #[serde(skip_serializing_if = "Option::is_none")]
     concentration: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rest_time_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    camera_disagreement_deg: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -173,6 +179,7 @@ struct MeshWire<'a> {
     faces: usize,
     degenerate_faces: usize,
     up_axis: &'static str,
+    up_axis_source: &'static str,
     unit: &'static str,
     unit_source: &'static str,
     bounds_min_m: [f32; 3],
@@ -199,13 +206,6 @@ fn unit_source_name(source: UnitSource) -> &'static str {
     }
 }
 
-fn up_axis_name(axis: UpAxis) -> &'static str {
-    match axis {
-        UpAxis::Y => "y",
-        UpAxis::Z => "z",
-    }
-}
-
 fn pose_kind_name(kind: PoseKind) -> &'static str {
     match kind {
         PoseKind::Camera => "camera",
@@ -220,7 +220,8 @@ fn mesh_wire(mesh: &MeshReport) -> MeshWire<'_> {
         vertices: mesh.vertex_count,
         faces: mesh.face_count,
         degenerate_faces: mesh.degenerate_faces,
-        up_axis: up_axis_name(mesh.up_axis),
+        up_axis: mesh.up_axis.name(),
+        up_axis_source: mesh.up_axis_source.name(),
         unit: mesh.unit.symbol(),
         unit_source: unit_source_name(mesh.unit_source),
         bounds_min_m: mesh.bounds_min.to_array(),
@@ -247,6 +248,13 @@ impl CaptureReport {
         let concentration = match self.gravity.method {
             GravityMethod::CameraUpAxis { concentration, .. } => Some(concentration),
             _ => None,
+        };
+        let (rest_time_s, camera_disagreement_deg) = match self.gravity.method {
+            GravityMethod::ObjectAtRest {
+                time_s,
+                camera_disagreement_deg,
+            } => (Some(time_s), camera_disagreement_deg),
+            _ => (None, None),
         };
         let anchors = match self.floor.method {
             FloorMethod::FloorAnchors { count } => Some(count),
@@ -300,6 +308,8 @@ impl CaptureReport {
                 method: self.gravity.method.name(),
                 up_in_source_world: self.gravity.up_source.to_array(),
                 concentration,
+                rest_time_s,
+                camera_disagreement_deg,
             },
             floor: FloorWire {
                 method: self.floor.method.name(),
@@ -381,6 +391,16 @@ impl CaptureReport {
             self.gravity.method.name(),
             v3(self.gravity.up_source)
         );
+        if let GravityMethod::ObjectAtRest {
+            time_s,
+            camera_disagreement_deg,
+        } = self.gravity.method
+        {
+            let camera = camera_disagreement_deg.map_or(String::new(), |a| {
+                format!(", {a:.1}° from the camera estimate")
+            });
+            let _ = writeln!(out, "  the object rests at {time_s:.2} s{camera}");
+        }
         let _ = writeln!(
             out,
             "floor: {}, height {:.4} m",
@@ -406,14 +426,15 @@ impl CaptureReport {
         if let Some(mesh) = &self.mesh {
             let _ = writeln!(
                 out,
-                "mesh: {} ({}), {} vertices, {} triangles, unit {} ({}), up {}",
+                "mesh: {} ({}), {} vertices, {} triangles, unit {} ({}), up +{} ({})",
                 mesh.source_name,
                 mesh.format.name(),
                 mesh.vertex_count,
                 mesh.face_count,
                 mesh.unit.symbol(),
                 unit_source_name(mesh.unit_source),
-                up_axis_name(mesh.up_axis)
+                mesh.up_axis.name(),
+                mesh.up_axis_source.name()
             );
             let _ = writeln!(
                 out,

@@ -12,8 +12,8 @@ use capture_format::floor::{FloorMethod, GravityMethod};
 use capture_format::geometry::yup_to_zup;
 use capture_format::offset::{CameraAxes, OffsetSource, RigOffset};
 use capture_format::{
-    CameraFrame, CameraTrack, CaptureError, CaptureOptions, ObjectMesh, ParsedPoseLog, PoseKind,
-    PoseLogFormat, RigidPose, SourceWorld, TrackingState, build_capture,
+    CameraFrame, CameraTrack, CaptureError, CaptureOptions, MeshFrame, ObjectMesh, ParsedPoseLog,
+    PoseKind, PoseLogFormat, RigidPose, SourceWorld, TrackingState, build_capture,
 };
 use glam::{DQuat, DVec3, Vec3};
 
@@ -112,8 +112,14 @@ fn camera_poses_become_object_poses_in_the_z_up_floor_frame() {
     let pose_log = camera_log(&times, vec![0..121]);
     let given = RigOffset::new(offset(), CameraAxes::Gl, OffsetSource::Given);
     let mesh = box_mesh();
-    let (track, report) =
-        build_capture(&pose_log, &mesh, Some(&given), &CaptureOptions::default()).unwrap();
+    let (track, report) = build_capture(
+        &pose_log,
+        &mesh,
+        MeshFrame::INTERNAL,
+        Some(&given),
+        &CaptureOptions::default(),
+    )
+    .unwrap();
 
     assert_eq!(track.fps, 30.0);
     assert_eq!(track.segments.len(), 1);
@@ -153,8 +159,14 @@ fn camera_poses_become_object_poses_in_the_z_up_floor_frame() {
 fn missing_offset_is_reported_loudly_and_first() {
     let times = times_60hz(31);
     let pose_log = camera_log(&times, vec![0..31]);
-    let (track, report) =
-        build_capture(&pose_log, &box_mesh(), None, &CaptureOptions::default()).unwrap();
+    let (track, report) = build_capture(
+        &pose_log,
+        &box_mesh(),
+        MeshFrame::INTERNAL,
+        None,
+        &CaptureOptions::default(),
+    )
+    .unwrap();
     assert!(
         report.warnings[0].starts_with("NO RIG OFFSET GIVEN"),
         "{:?}",
@@ -191,7 +203,14 @@ fn segments_are_resampled_separately_and_short_ones_dropped() {
         floor_height: Some(0.0),
         ..CaptureOptions::default()
     };
-    let (track, report) = build_capture(&pose_log, &box_mesh(), Some(&given), &opts).unwrap();
+    let (track, report) = build_capture(
+        &pose_log,
+        &box_mesh(),
+        MeshFrame::INTERNAL,
+        Some(&given),
+        &opts,
+    )
+    .unwrap();
     assert_eq!(track.segments.len(), 2);
     assert_eq!(track.segments[0].start_time_s, 0.0);
     assert_eq!(track.segments[1].start_time_s, 1.5);
@@ -229,6 +248,7 @@ fn floor_anchors_set_the_floor_and_sinking_objects_warn() {
     let (track, report) = build_capture(
         &pose_log,
         &box_mesh(),
+        MeshFrame::INTERNAL,
         Some(&given),
         &CaptureOptions::default(),
     )
@@ -261,6 +281,7 @@ fn object_pose_logs_skip_the_offset() {
     let (track, report) = build_capture(
         &pose_log,
         &box_mesh(),
+        MeshFrame::INTERNAL,
         Some(&given),
         &CaptureOptions::default(),
     )
@@ -299,6 +320,7 @@ fn first_camera_worlds_use_the_given_up_or_an_estimate() {
     let (track, report) = build_capture(
         &pose_log,
         &box_mesh(),
+        MeshFrame::INTERNAL,
         None,
         &CaptureOptions {
             up: Some(up * 3.0),
@@ -315,8 +337,14 @@ fn first_camera_worlds_use_the_given_up_or_an_estimate() {
         "{axis} {angle}"
     );
 
-    let (_, report) =
-        build_capture(&pose_log, &box_mesh(), None, &CaptureOptions::default()).unwrap();
+    let (_, report) = build_capture(
+        &pose_log,
+        &box_mesh(),
+        MeshFrame::INTERNAL,
+        None,
+        &CaptureOptions::default(),
+    )
+    .unwrap();
     assert!(matches!(
         report.gravity.method,
         GravityMethod::CameraUpAxis { .. }
@@ -333,7 +361,9 @@ fn first_camera_worlds_use_the_given_up_or_an_estimate() {
         "camera_up_axis_estimate"
     );
 
-    // Object poses in a world without gravity cannot be levelled.
+    // Object poses in a world without gravity are levelled by the object's
+    // own up at its first frame (it never rests here, and the report says so);
+    // without a mesh to stand on the floor they cannot be levelled.
     let pose_log = log(
         &times,
         camera,
@@ -341,7 +371,36 @@ fn first_camera_worlds_use_the_given_up_or_an_estimate() {
         PoseKind::Object,
         vec![],
     );
-    let err = build_capture(&pose_log, &box_mesh(), None, &CaptureOptions::default()).unwrap_err();
+    let (_, report) = build_capture(
+        &pose_log,
+        &box_mesh(),
+        MeshFrame::INTERNAL,
+        None,
+        &CaptureOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(report.gravity.method.name(), "object_at_rest");
+    assert!((report.gravity.up_source - camera(0.0).rotation * DVec3::Z).length() < 1e-9);
+    assert!(
+        report
+            .warnings
+            .iter()
+            .any(|w| w.contains("never stays still")),
+        "{:?}",
+        report.warnings
+    );
+    let point = ObjectMesh {
+        vertices: vec![Vec3::ZERO],
+        faces: Vec::new(),
+    };
+    let err = build_capture(
+        &pose_log,
+        &point,
+        MeshFrame::INTERNAL,
+        None,
+        &CaptureOptions::default(),
+    )
+    .unwrap_err();
     assert!(matches!(err, CaptureError::Gravity { .. }), "{err}");
 }
 
@@ -354,14 +413,14 @@ fn invalid_inputs_fail_with_specific_errors() {
         max_duration_s: 0.5,
         ..CaptureOptions::default()
     };
-    let err = build_capture(&ok_log, &mesh, None, &long).unwrap_err();
+    let err = build_capture(&ok_log, &mesh, MeshFrame::INTERNAL, None, &long).unwrap_err();
     assert!(matches!(err, CaptureError::TooLong { .. }), "{err}");
     for fps in [0.0, -30.0, f64::NAN, 1e6] {
         let opts = CaptureOptions {
             fps,
             ..CaptureOptions::default()
         };
-        let err = build_capture(&ok_log, &mesh, None, &opts).unwrap_err();
+        let err = build_capture(&ok_log, &mesh, MeshFrame::INTERNAL, None, &opts).unwrap_err();
         assert!(
             matches!(err, CaptureError::InvalidOption { field: "fps", .. }),
             "{err}"
@@ -370,6 +429,7 @@ fn invalid_inputs_fail_with_specific_errors() {
     let err = build_capture(
         &camera_log(&[], vec![]),
         &mesh,
+        MeshFrame::INTERNAL,
         None,
         &CaptureOptions::default(),
     )
@@ -378,6 +438,7 @@ fn invalid_inputs_fail_with_specific_errors() {
     let err = build_capture(
         &camera_log(&times, vec![0..99]),
         &mesh,
+        MeshFrame::INTERNAL,
         None,
         &CaptureOptions::default(),
     )
@@ -390,6 +451,7 @@ fn invalid_inputs_fail_with_specific_errors() {
     let err = build_capture(
         &camera_log(&[0.0, 0.01], vec![0..2]),
         &mesh,
+        MeshFrame::INTERNAL,
         None,
         &CaptureOptions::default(),
     )
@@ -398,6 +460,7 @@ fn invalid_inputs_fail_with_specific_errors() {
     let err = build_capture(
         &ok_log,
         &mesh,
+        MeshFrame::INTERNAL,
         None,
         &CaptureOptions {
             floor_height: Some(f64::INFINITY),
@@ -414,6 +477,7 @@ fn report_json_has_the_documented_keys() {
     let (_, report) = build_capture(
         &camera_log(&times, vec![0..61]),
         &box_mesh(),
+        MeshFrame::INTERNAL,
         None,
         &CaptureOptions::default(),
     )
@@ -469,7 +533,14 @@ fn short_gaps_are_bridged_unless_tracking_was_lost() {
         ..CaptureOptions::default()
     };
     let pose_log = camera_log(&times, segments.clone());
-    let (track, report) = build_capture(&pose_log, &box_mesh(), Some(&given), &opts).unwrap();
+    let (track, report) = build_capture(
+        &pose_log,
+        &box_mesh(),
+        MeshFrame::INTERNAL,
+        Some(&given),
+        &opts,
+    )
+    .unwrap();
     assert_eq!(track.segments.len(), 1);
     assert_eq!(track.segments[0].poses.len(), 31);
     assert_eq!(report.segments[0].bridged_gaps, 1);
@@ -487,7 +558,8 @@ fn short_gaps_are_bridged_unless_tracking_was_lost() {
     // Tracking was lost in the gap: never interpolated.
     let mut lost = camera_log(&times, segments.clone());
     lost.tracking_loss = vec![(0.5, 0.5)];
-    let (track, _) = build_capture(&lost, &box_mesh(), Some(&given), &opts).unwrap();
+    let (track, _) =
+        build_capture(&lost, &box_mesh(), MeshFrame::INTERNAL, Some(&given), &opts).unwrap();
     assert_eq!(track.segments.len(), 2);
 
     // Bridging switched off.
@@ -495,7 +567,14 @@ fn short_gaps_are_bridged_unless_tracking_was_lost() {
         max_bridged_gap_s: 0.0,
         ..opts.clone()
     };
-    let (track, report) = build_capture(&pose_log, &box_mesh(), Some(&given), &off).unwrap();
+    let (track, report) = build_capture(
+        &pose_log,
+        &box_mesh(),
+        MeshFrame::INTERNAL,
+        Some(&given),
+        &off,
+    )
+    .unwrap();
     assert_eq!(track.segments.len(), 2);
     assert_eq!(report.to_json()["segments"][0]["bridged_gaps"], 0);
 }

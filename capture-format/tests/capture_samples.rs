@@ -102,13 +102,18 @@ fn arkit_data_logger_sample_becomes_a_30fps_object_track_on_the_floor() {
     assert!(report.warnings.iter().any(|w| w.starts_with("mesh: ")));
     assert_eq!(report.offset.mesh.as_deref(), Some("box.obj"));
 
-    // The first output pose is the first camera pose times inv(T_obj_cam),
+    // The first output pose is the first camera pose times inv(T_obj_cam)
+    // (the mesh file's frame), carried into the internal object frame,
     // turned to z up and shifted by the floor.
     let offset = capture_format::parse_rig_offset(OFFSET)
         .unwrap()
         .obj_from_cam;
+    let file_from_obj = RigidPose::new(
+        report.mesh_frame.up_axis.object_from_file().inverse(),
+        DVec3::ZERO,
+    );
     let expected = RigidPose::new(yup_to_zup(), -DVec3::Z * report.floor.height_m)
-        .mul(&frames[0].pose.mul(&offset.inverse()));
+        .mul(&frames[0].pose.mul(&offset.inverse()).mul(&file_from_obj));
     assert!((first.translation - expected.translation).length() < 1e-9);
     assert!(first.rotation.dot(expected.rotation).abs() > 1.0 - 1e-12);
     // This capture moves the phone ~0.5 m down after the first frame (it

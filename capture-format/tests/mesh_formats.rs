@@ -109,7 +109,7 @@ fn every_format_loads_the_box_in_z_up_metres() {
 fn z_up_option_keeps_file_axes() {
     let (v, f) = box_mesh(LO, HI);
     let opts = MeshOptions {
-        up_axis: UpAxis::Z,
+        up_axis: Some(UpAxis::Z),
         ..MeshOptions::default()
     };
     let (mesh, report) = load_mesh("box.obj", obj(&v, &f, false).as_bytes(), &opts).unwrap();
@@ -229,7 +229,7 @@ fn gltf_without_indices_and_with_strips() {
         .unwrap()
         .remove("indices");
     let opts = MeshOptions {
-        up_axis: UpAxis::Z,
+        up_axis: Some(UpAxis::Z),
         ..MeshOptions::default()
     };
     let (mesh, _) = load_mesh("strip.glb", &glb_container(&json, &bin), &opts).unwrap();
@@ -317,7 +317,7 @@ fn degenerate_triangles_are_counted() {
 fn ply_polygons_are_fan_triangulated() {
     let text = "ply\nformat ascii 1.0\nelement vertex 5\nproperty double x\nproperty double y\nproperty double z\nelement face 1\nproperty list uchar uint vertex_index\nend_header\n0 0 0\n1 0 0\n1 1 0\n0.5 1.5 0\n0 1 0\n5 0 1 2 3 4\n";
     let opts = MeshOptions {
-        up_axis: UpAxis::Z,
+        up_axis: Some(UpAxis::Z),
         ..MeshOptions::default()
     };
     let (mesh, _) = load_mesh("pentagon.ply", text.as_bytes(), &opts).unwrap();
@@ -331,7 +331,7 @@ fn obj_attribute_indices_are_ignored_even_when_absurd() {
     let text = "v 0 0 0 1 0 0\nv 2 0 0 2\nv 0 1 0\nvt 0.5\nvn 0 0 1\n\
                 f 1/9223372036854775807 2//-9223372036854775807 3/1/1\n";
     let opts = MeshOptions {
-        up_axis: UpAxis::Z,
+        up_axis: Some(UpAxis::Z),
         ..MeshOptions::default()
     };
     let (mesh, _) = load_mesh("attrs.obj", text.as_bytes(), &opts).unwrap();

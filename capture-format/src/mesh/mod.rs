@@ -13,8 +13,19 @@
 //! because a rig offset (`T_obj_cam`) measured by the user refers to the mesh
 //! as they exported it. Only the axes are changed (y-up files are rotated to
 //! z up, `(x, y, z)_zup = (x, -z, y)_yup`) and the unit is scaled to metres.
-//! [`MeshReport`] gives the bounds, the vertex centroid and the lowest point
-//! in that frame so callers can see where the origin sits.
+//! That rotation is [`UpAxis::object_from_file`]; the capture carries it into
+//! the rig offset and a native object track, so the world geometry is that of
+//! the file whichever up axis is chosen (`world_vertex(t) = T_world_obj(t) · v`
+//! for `v` as written in the file, after unit scaling).
+//!
+//! Up axis ([`MeshOptions::up_axis`], `None` = auto): glTF is +Y up by its
+//! specification; OBJ and PLY have no standard, so auto reads them as +Y
+//! (what ARKit, Object Capture and Polycam write) and reports that as
+//! assumed; [`crate::load_capture`] then checks the assumption against the
+//! object at rest and switches to +Z when the file's +z axis is the one that
+//! points up. [`MeshReport`] gives the bounds, the vertex centroid and the
+//! lowest point in the internal frame so callers can see where the origin
+//! sits.
 
 mod base64;
 mod error;
@@ -25,8 +36,9 @@ mod ply;
 
 pub use error::MeshError;
 
-use glam::Vec3;
+use glam::{DQuat, Vec3};
 
+use crate::geometry::yup_to_zup;
 use crate::object::ObjectMesh;
 
 /// Smallest plausible object extent (largest side of the bounding box), metres.
@@ -42,8 +54,96 @@ pub enum UpAxis {
     /// to the internal frame with `(x, y, z)_zup = (x, -z, y)_yup`.
     #[default]
     Y,
-    /// +Z up already (Blender-style exports): used unchanged.
+    /// +Z up already (Blender-style exports, CAD): used unchanged.
     Z,
+}
+
+impl UpAxis {
+    /// The rotation `R_obj_file` taking file coordinates (after unit
+    /// scaling) to the internal object frame: `v_obj = R_obj_file · v_file`.
+    pub fn object_from_file(self) -> DQuat {
+        match self {
+            UpAxis::Y => yup_to_zup(),
+            UpAxis::Z => DQuat::IDENTITY,
+        }
+    }
+
+    /// `y` or `z`.
+    pub fn name(self) -> &'static str {
+        match self {
+            UpAxis::Y => "y",
+            UpAxis::Z => "z",
+        }
+    }
+
+    /// Parses [`Self::name`]; `auto` (and nothing else) gives `Ok(None)`.
+    pub fn from_option_name(name: &str) -> Result<Option<Self>, String> {
+        match name.to_ascii_lowercase().as_str() {
+            "auto" => Ok(None),
+            "y" | "+y" | "y-up" | "y_up" => Ok(Some(UpAxis::Y)),
+            "z" | "+z" | "z-up" | "z_up" => Ok(Some(UpAxis::Z)),
+            other => Err(format!("mesh up axis `{other}`: expected auto, y or z")),
+        }
+    }
+
+    /// Re-expresses internal-frame points loaded with `self` as if they had
+    /// been loaded with `to` (the file's points are the same).
+    pub(crate) fn reexpress(self, to: UpAxis, points: &mut [Vec3]) {
+        // Exact permutations (a quaternion would round the 90° turn).
+        let change: fn(Vec3) -> Vec3 = match (self, to) {
+            (UpAxis::Y, UpAxis::Z) => |p| Vec3::new(p.x, p.z, -p.y),
+            (UpAxis::Z, UpAxis::Y) => |p| Vec3::new(p.x, -p.z, p.y),
+            _ => |p| p,
+        };
+        for p in points {
+            *p = change(*p);
+        }
+    }
+}
+
+/// How a mesh's vertices were re-expressed from its file: the up axis and
+/// why. [`crate::build_capture`] carries it into the offset and the track.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MeshFrame {
+    /// The file's up axis applied.
+    pub up_axis: UpAxis,
+    /// Why.
+    pub source: UpAxisSource,
+}
+
+impl MeshFrame {
+    /// A mesh that is already in the internal frame (built in code, not read
+    /// from a file): nothing to carry, nothing to detect.
+    pub const INTERNAL: Self = Self {
+        up_axis: UpAxis::Z,
+        source: UpAxisSource::Given,
+    };
+}
+
+/// How [`MeshReport::up_axis`] was decided.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UpAxisSource {
+    /// Given in [`MeshOptions::up_axis`].
+    Given,
+    /// glTF, which is +Y up by its specification.
+    GltfSpec,
+    /// OBJ/PLY, which have no standard: +Y assumed (the ARKit apps' choice).
+    Assumed,
+    /// OBJ/PLY: the file axis that points up when the object rests, as seen
+    /// in a gravity-aligned world (or against the camera's up estimate).
+    DetectedAtRest,
+}
+
+impl UpAxisSource {
+    /// A short stable name for reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            UpAxisSource::Given => "given",
+            UpAxisSource::GltfSpec => "gltf_spec",
+            UpAxisSource::Assumed => "assumed",
+            UpAxisSource::DetectedAtRest => "detected_at_rest",
+        }
+    }
 }
 
 /// A length unit a mesh file may be written in.
@@ -116,8 +216,9 @@ impl MeshFormat {
 /// Options for [`load_mesh`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeshOptions {
-    /// Up axis of the file (default +Y).
-    pub up_axis: UpAxis,
+    /// Up axis of the file; `None` (the default) is auto: +Y for glTF (its
+    /// specification), +Y assumed for OBJ/PLY (see the module doc).
+    pub up_axis: Option<UpAxis>,
     /// Unit of the file; `None` assumes metres and detects cm/mm from an
     /// implausible size.
     pub unit: Option<MeshUnit>,
@@ -128,7 +229,7 @@ pub struct MeshOptions {
 impl Default for MeshOptions {
     fn default() -> Self {
         Self {
-            up_axis: UpAxis::Y,
+            up_axis: None,
             unit: None,
             max_vertices: 5_000_000,
         }
@@ -151,6 +252,8 @@ pub struct MeshReport {
     pub degenerate_faces: usize,
     /// The file's up axis that was applied.
     pub up_axis: UpAxis,
+    /// How [`Self::up_axis`] was decided.
+    pub up_axis_source: UpAxisSource,
     /// The file's unit that was applied.
     pub unit: MeshUnit,
     /// How [`Self::unit`] was decided.
@@ -171,6 +274,28 @@ impl MeshReport {
     /// Bounding-box size per axis, metres.
     pub fn extent_m(&self) -> Vec3 {
         self.bounds_max - self.bounds_min
+    }
+
+    /// The frame the mesh was loaded in.
+    pub fn frame(&self) -> MeshFrame {
+        MeshFrame {
+            up_axis: self.up_axis,
+            source: self.up_axis_source,
+        }
+    }
+
+    /// Switches the report to `to` for a mesh re-expressed with
+    /// [`UpAxis::reexpress`]; bounds, centroid and lowest point follow.
+    pub(crate) fn reexpress(&mut self, mesh: &ObjectMesh, to: MeshFrame) {
+        let mut centroid = [self.centroid];
+        self.up_axis.reexpress(to.up_axis, &mut centroid);
+        self.centroid = centroid[0];
+        let (lo, hi) = bounds(&mesh.vertices);
+        self.bounds_min = lo;
+        self.bounds_max = hi;
+        self.lowest_point = lowest_point(&mesh.vertices);
+        self.up_axis = to.up_axis;
+        self.up_axis_source = to.source;
     }
 }
 
@@ -312,9 +437,14 @@ fn finish(
             unit.symbol()
         ));
     }
+    let (up_axis, up_axis_source) = match (opts.up_axis, format) {
+        (Some(axis), _) => (axis, UpAxisSource::Given),
+        (None, MeshFormat::Glb | MeshFormat::Gltf) => (UpAxis::Y, UpAxisSource::GltfSpec),
+        (None, MeshFormat::Obj | MeshFormat::Ply) => (UpAxis::Y, UpAxisSource::Assumed),
+    };
     for p in &mut positions {
         let scaled = *p * scale;
-        *p = match opts.up_axis {
+        *p = match up_axis {
             UpAxis::Y => Vec3::new(scaled.x, -scaled.z, scaled.y),
             UpAxis::Z => scaled,
         };
@@ -335,17 +465,15 @@ fn finish(
         .iter()
         .fold(glam::DVec3::ZERO, |acc, p| acc + p.as_dvec3());
     let centroid = (sum / positions.len() as f64).as_vec3();
-    let lowest_point = positions
-        .iter()
-        .copied()
-        .fold(positions[0], |low, p| if p.z < low.z { p } else { low });
+    let lowest_point = lowest_point(&positions);
     let report = MeshReport {
         source_name: name_owned(),
         format,
         vertex_count,
         face_count: faces.len(),
         degenerate_faces,
-        up_axis: opts.up_axis,
+        up_axis,
+        up_axis_source,
         unit,
         unit_source,
         bounds_min,
@@ -361,6 +489,14 @@ fn finish(
         },
         report,
     ))
+}
+
+/// The point with the smallest z of a non-empty point set.
+fn lowest_point(points: &[Vec3]) -> Vec3 {
+    points
+        .iter()
+        .copied()
+        .fold(points[0], |low, p| if p.z < low.z { p } else { low })
 }
 
 /// Axis-aligned bounds of a non-empty point set.

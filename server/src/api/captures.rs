@@ -62,7 +62,7 @@ pub struct CaptureUploadForm {
 
 /// The `options` part of a capture upload: how to read the files. Every
 /// field is optional; by default the format is detected, up and floor come
-/// from the pose log, and the mesh is y-up with its unit detected.
+/// from the pose log, and the mesh's up axis and unit are detected.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CaptureOptionsBody {
@@ -73,7 +73,11 @@ pub struct CaptureOptionsBody {
     pub up: Option<[f64; 3]>,
     /// Floor height along up in the pose log's world, metres.
     pub floor_height: Option<f64>,
-    /// Up axis of the mesh file.
+    /// Up axis of the mesh file (`auto` when absent). It never moves the
+    /// object in the world, which is `T_world_obj(t) · v` for `v` as written
+    /// in the file; it picks the object's own up, which gravity is taken from
+    /// in worlds without it (Record3D).
+    #[serde(alias = "mesh_up")]
     pub mesh_up_axis: Option<MeshUpAxis>,
     /// Length unit of the mesh file (detected from its size when absent).
     pub mesh_unit: Option<MeshUnitName>,
@@ -83,6 +87,9 @@ pub struct CaptureOptionsBody {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum MeshUpAxis {
+    /// glTF: +Y (its specification); OBJ/PLY: the file axis that points up
+    /// while the object rests, +Y when nothing tells.
+    Auto,
     /// +Y up (ARKit, Object Capture, glTF).
     Y,
     /// +Z up (Blender-style exports).

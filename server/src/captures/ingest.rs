@@ -120,8 +120,9 @@ fn capture_options(
         max_duration_s: limits.max_capture_duration_s,
         mesh: MeshOptions {
             up_axis: match body.mesh_up_axis {
-                None | Some(MeshUpAxis::Y) => UpAxis::Y,
-                Some(MeshUpAxis::Z) => UpAxis::Z,
+                None | Some(MeshUpAxis::Auto) => None,
+                Some(MeshUpAxis::Y) => Some(UpAxis::Y),
+                Some(MeshUpAxis::Z) => Some(UpAxis::Z),
             },
             unit: body.mesh_unit.map(|u| match u {
                 MeshUnitName::Metre => MeshUnit::Metre,

@@ -1,12 +1,15 @@
-//! `omomo inspect PATH [--mesh MESH] [--offset OFFSET.json] [--json] [--track-out FILE]`:
-//! parse a capture and print its report, optionally writing the object track.
+//! `omomo inspect PATH [--mesh MESH] [--offset OFFSET.json] [--format NAME]
+//! [--camera-axes gl|cv] [--json] [--track-out FILE]`: parse a capture and
+//! print its report, optionally writing the object track.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use capture_format::poselog::CameraAxes;
 use capture_format::{
-    CaptureOptions, InputFiles, ObjectMesh, PoseLogFormat, ZipLimits, build_capture, load_mesh,
-    object_track_to_json, parse_pose_log, parse_rig_offset,
+    CaptureOptions, InputFiles, MeshFrame, ObjectMesh, ParseOptions, PoseLogFormat, UpAxis,
+    ZipLimits, build_capture, load_capture, object_track_to_json, parse_pose_log_with,
+    parse_rig_offset,
 };
 
 /// Flags of `omomo inspect`.
@@ -21,9 +24,17 @@ pub struct Args {
     /// Rig offset JSON (`T_obj_cam`).
     #[arg(long)]
     pub offset: Option<PathBuf>,
+    /// The mesh file's up axis: `auto` (default), `y` or `z`.
+    #[arg(long, default_value = "auto")]
+    pub mesh_up: String,
     /// Force a pose-log format instead of detecting it (e.g. `stray`, `ios-logger`).
     #[arg(long)]
     pub format: Option<String>,
+    /// Read the pose log's rotations in these camera axes (`gl` or `cv`)
+    /// instead of what the format documents or the data suggest (e.g. an old
+    /// 7-column Stray log read the wrong way round).
+    #[arg(long)]
+    pub camera_axes: Option<String>,
     /// Floor height along up in the pose log's world, metres.
     #[arg(long)]
     pub floor_height: Option<f64>,
@@ -44,44 +55,66 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let input = InputFiles::from_path(&args.path, &ZipLimits::default())
         .with_context(|| format!("reading {}", args.path.display()))?;
-    let pose_log = parse_pose_log(&input, format)?;
-    let options = CaptureOptions {
+    let mut options = CaptureOptions {
         format,
         floor_height: args.floor_height,
         ..CaptureOptions::default()
     };
-    let (mesh, mesh_report, mut extra_warnings) = match &args.mesh {
+    options.mesh.up_axis = UpAxis::from_option_name(&args.mesh_up).map_err(anyhow::Error::msg)?;
+    let offset = args.offset.as_deref().map(read).transpose()?;
+    let (track, report) = match &args.mesh {
         Some(path) => {
             let bytes = read(path)?;
-            let (mesh, report) = load_mesh(&file_name(path), &bytes, &options.mesh)?;
-            (mesh, Some(report), Vec::new())
+            let capture = load_capture(
+                &input,
+                &file_name(path),
+                &bytes,
+                offset.as_deref(),
+                &options,
+            )?;
+            (capture.track, capture.report)
         }
-        None => (
+        None => {
+            let camera_axes = match args.camera_axes.as_deref() {
+                None => None,
+                Some(name) => Some(match name.trim().to_ascii_lowercase().as_str() {
+                    "gl" => CameraAxes::Gl,
+                    "cv" => CameraAxes::Cv,
+                    _ => anyhow::bail!("unknown camera axes `{name}`: use `gl` or `cv`"),
+                }),
+            };
+            let pose_log = parse_pose_log_with(
+                &input,
+                &ParseOptions {
+                    format,
+                    camera_axes,
+                },
+            )?;
+            let offset = offset
+                .as_deref()
+                .map(parse_rig_offset)
+                .transpose()
+                .context("reading the rig offset")?;
             // A single point at the object origin: the floor rule then puts
             // the origin on the floor at the first frame.
-            ObjectMesh {
+            let point = ObjectMesh {
                 vertices: vec![glam::Vec3::ZERO],
                 faces: Vec::new(),
-            },
-            None,
-            vec!["no mesh given: the floor is placed at the object origin's height in the first frame".to_string()],
-        ),
+            };
+            let (track, mut report) = build_capture(
+                &pose_log,
+                &point,
+                MeshFrame::INTERNAL,
+                offset.as_ref(),
+                &options,
+            )?;
+            report.warnings.push(
+                "no mesh given: the floor is placed at the object origin's height in the first frame"
+                    .to_string(),
+            );
+            (track, report)
+        }
     };
-    let offset = match &args.offset {
-        Some(path) => Some(
-            parse_rig_offset(&read(path)?)
-                .with_context(|| format!("reading rig offset {}", path.display()))?,
-        ),
-        None => None,
-    };
-    let (track, mut report) = build_capture(&pose_log, &mesh, offset.as_ref(), &options)?;
-    if let Some(mesh_report) = mesh_report {
-        report
-            .warnings
-            .extend(mesh_report.warnings.iter().map(|w| format!("mesh: {w}")));
-        report.mesh = Some(mesh_report);
-    }
-    report.warnings.append(&mut extra_warnings);
     if let Some(out) = &args.track_out {
         std::fs::write(out, object_track_to_json(&track))
             .with_context(|| format!("writing {}", out.display()))?;

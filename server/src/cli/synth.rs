@@ -8,7 +8,7 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::Context;
 use burn::prelude::Device;
-use capture_format::{CaptureOptions, InputFiles, ZipLimits, load_capture};
+use capture_format::{CaptureOptions, InputFiles, UpAxis, ZipLimits, load_capture};
 use motion_format::HumanMotion;
 use omomo::bundle::ModelBundle;
 use omomo::contact::ContactMode;
@@ -26,6 +26,10 @@ pub struct Args {
     /// Rig offset JSON (`T_obj_cam`).
     #[arg(long)]
     pub offset: Option<PathBuf>,
+    /// The mesh file's up axis: `auto` (default; glTF is y by its spec,
+    /// OBJ/PLY are judged at rest), `y` or `z`.
+    #[arg(long, default_value = "auto")]
+    pub mesh_up: String,
     /// Output file; the extension picks the format (glb, json, jsonl, bvh, npz).
     #[arg(short, long)]
     pub output: PathBuf,
@@ -62,12 +66,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("reading {}", args.capture.display()))?;
     let mesh_bytes = read(&args.mesh)?;
     let offset = args.offset.as_deref().map(read).transpose()?;
+    let mut capture_options = CaptureOptions::default();
+    capture_options.mesh.up_axis =
+        UpAxis::from_option_name(&args.mesh_up).map_err(anyhow::Error::msg)?;
     let capture = load_capture(
         &input,
         &file_name(&args.mesh),
         &mesh_bytes,
         offset.as_deref(),
-        &CaptureOptions::default(),
+        &capture_options,
     )?;
     for warning in &capture.report.warnings {
         eprintln!("warning: {warning}");
