@@ -40,3 +40,47 @@ fn an_unknown_format_override_is_refused_with_the_name() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("betamax"), "{stderr}");
 }
+
+/// The oldest Stray layout (7 columns) in GL camera axes: `inspect` names
+/// the convention it detected, and `--camera-axes` forces the other one.
+#[test]
+fn inspect_reports_and_overrides_the_camera_axes() {
+    let log = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../capture-format/tests/fixtures/poselog/stray7_gl/export/odometry.csv"
+    );
+    let output = omomo()
+        .args(["inspect", log])
+        .output()
+        .expect("run omomo inspect");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stdout}");
+    assert!(
+        stdout.contains("read as GL (ARKit) camera axes"),
+        "{stdout}"
+    );
+    let output = omomo()
+        .args(["inspect", log, "--camera-axes", "cv"])
+        .output()
+        .expect("run omomo inspect");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stdout}");
+    assert!(stdout.contains("(caller override)"), "{stdout}");
+    let output = omomo()
+        .args(["inspect", log, "--camera-axes", "sideways"])
+        .output()
+        .expect("run omomo inspect");
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("sideways"));
+    // With a mesh the flag cannot reach the parser yet: refused, not ignored.
+    let mesh = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../capture-format/tests/fixtures/object_frame/box_yup.obj"
+    );
+    let output = omomo()
+        .args(["inspect", log, "--mesh", mesh, "--camera-axes", "gl"])
+        .output()
+        .expect("run omomo inspect");
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("--mesh"));
+}
