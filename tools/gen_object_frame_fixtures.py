@@ -36,6 +36,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation as Rot
 
 OUT = os.path.join(os.path.dirname(__file__), "..", "capture-format", "tests", "fixtures", "object_frame")
+CORPUS = os.path.join(os.path.dirname(__file__), "..", "capture-format", "fuzz", "corpus")
+# Fixtures that also seed the fuzz corpora (ok_*: they must load).
+SEEDS = {"box_zup.obj": "mesh_obj/ok_box_zup_bottom_origin.obj", "box.glb": "mesh_glb/ok_box_spec_y_up.glb",
+         "box_zup_binary.ply": "mesh_ply/ok_box_zup_binary.ply", "capture.r3d": "pose_log/ok_record3d_box_carry.r3d"}
 RATE_HZ = 60.0
 DURATION_S = 5.0
 FPS_OUT = 30.0
@@ -245,6 +249,9 @@ def main():
              "world_vertices": [[[num(c) for c in v] for v in frame] for frame in world]}
     with open(os.path.join(OUT, "truth.json"), "w") as f:
         json.dump(truth, f)
+    for name, seed in SEEDS.items():
+        with open(os.path.join(OUT, name), "rb") as src, open(os.path.join(CORPUS, seed), "wb") as dst:
+            dst.write(src.read())
 
 
 if __name__ == "__main__":

@@ -35,7 +35,10 @@ use crate::input::InputFiles;
 use crate::mesh::{MeshError, MeshFrame, MeshOptions, UpAxis, UpAxisSource, load_mesh};
 use crate::object::{ObjectMesh, ObjectTrack, SYNTHESIS_FPS, TrackSegment};
 use crate::offset::{OffsetError, RigOffset, parse_rig_offset};
-use crate::poselog::{ParsedPoseLog, PoseKind, PoseLogError, PoseLogFormat, parse_pose_log};
+use crate::poselog::{
+    CameraAxes, ParseOptions, ParsedPoseLog, PoseKind, PoseLogError, PoseLogFormat,
+    parse_pose_log_with,
+};
 use crate::report::{CaptureReport, OffsetReport, SegmentReport};
 use crate::resample::{frame_count, resample};
 
@@ -55,6 +58,9 @@ const REST_MAX_ROTATION_RAD: f64 = 0.0175;
 pub struct CaptureOptions {
     /// Force a pose-log format instead of detecting it.
     pub format: Option<PoseLogFormat>,
+    /// Force the pose log's camera-axis convention instead of the one its
+    /// format documents or its data show (an old 7-column Stray log).
+    pub camera_axes: Option<CameraAxes>,
     /// Up direction in the pose log's world; overrides the world's own.
     pub up: Option<DVec3>,
     /// Floor height along up in the pose log's world, metres.
@@ -74,6 +80,7 @@ impl Default for CaptureOptions {
     fn default() -> Self {
         Self {
             format: None,
+            camera_axes: None,
             up: None,
             floor_height: None,
             max_duration_s: 1800.0,
@@ -190,7 +197,11 @@ pub fn load_capture(
     offset_json: Option<&[u8]>,
     opts: &CaptureOptions,
 ) -> Result<Capture, CaptureError> {
-    let pose_log = parse_pose_log(pose_input, opts.format)?;
+    let parse = ParseOptions {
+        format: opts.format,
+        camera_axes: opts.camera_axes,
+    };
+    let pose_log = parse_pose_log_with(pose_input, &parse)?;
     let (mut mesh, mut mesh_report) = load_mesh(mesh_name, mesh_bytes, &opts.mesh)?;
     let offset = offset_json.map(parse_rig_offset).transpose()?;
     let (track, mut report) =

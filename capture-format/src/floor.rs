@@ -245,7 +245,7 @@ pub fn gravity_warnings(gravity: &Gravity) -> Vec<String> {
     {
         return (angle > MAX_UP_DISAGREEMENT_DEG)
             .then(|| format!(
-                "up taken from the object at rest ({time_s:.2} s) is {angle:.1}° from the camera's image-up estimate: fine for a tilted mount, but if the object was not standing upright then, or the rig offset is wrong, pass an up vector"
+                "up taken from the object at rest ({time_s:.2} s) is {angle:.1}° from the camera's image-up estimate: fine for a tilted mount; if the object was not standing upright then, or the rig offset or the mesh up axis (mesh_up) is wrong, fix that or pass an up vector"
             ))
             .into_iter()
             .collect();

@@ -18,6 +18,11 @@
 //!   time in seconds from the first kept frame.
 //! - [`ObjectTrack`] poses are object-to-world in the **internal frame**:
 //!   metres, right-handed, z up, floor at z = 0.
+//! - The world geometry is the uploaded file's: `T_world_obj(t) · v` for `v`
+//!   as written in the mesh file (after unit scaling) is where
+//!   `track · mesh` puts every vertex, whatever up axis the mesh was read
+//!   with ([`MeshFrame`]); the rig offset and native object tracks are given
+//!   in the file's frame.
 
 pub mod capture;
 pub mod clean;

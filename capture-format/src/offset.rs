@@ -6,10 +6,12 @@
 //! from frames where both the camera and the object pose are known
 //! (arkit spec §14).
 //!
-//! Frames and units: the object frame **is the mesh frame** as
-//! [`crate::mesh::load_mesh`] returns it (metres, internal z up, the mesh
-//! file's origin); the camera frame uses GL axes (x right, y up, looking down
-//! -z) once parsed. Object poses follow as `T_W_O(t) = T_W_C(t) · inv(T_O_C)`.
+//! Frames and units: the object frame **is the mesh file's own frame**, as
+//! written (metres after unit scaling, the file's origin and axes, whichever
+//! is up); the camera frame uses GL axes (x right, y up, looking down -z) once
+//! parsed. Object poses follow as `T_W_O(t) = T_W_C(t) · inv(T_O_C)`;
+//! [`crate::build_capture`] then carries them into the internal z-up object
+//! frame the mesh was re-expressed in.
 //!
 //! File schema (`omomo-rig-offset`, version 1), either a row-major 4×4
 //! matrix or a translation plus quaternion:

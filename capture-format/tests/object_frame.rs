@@ -240,8 +240,24 @@ fn the_old_turned_mesh_would_lie_on_its_side() {
     let world = world_vertices(&track, &turned);
     let err = worst_error(&world, &truth);
     let top = world[0].iter().map(|v| v.z).fold(f64::MIN, f64::max);
-    eprintln!("old behaviour: worst vertex {err:.3} m, frame-0 top at z = {top:.3} m");
+    eprintln!(
+        "old behaviour, native track: worst vertex {err:.3} m, frame-0 top at z = {top:.3} m"
+    );
     assert!(err > 0.3 && (top - 0.15).abs() < 1e-3, "{err} {top}");
+
+    // A camera log with its offset and no floor: the floor went under the
+    // turned mesh's lowest vertex.
+    let input =
+        InputFiles::from_path(&fixture("camera_arkit.json"), &ZipLimits::default()).unwrap();
+    let log = parse_pose_log(&input, None).unwrap();
+    let offset = parse_rig_offset(&read("offset_box_zup.json")).unwrap();
+    let (track, report) =
+        build_capture(&log, &turned, MeshFrame::INTERNAL, Some(&offset), &opts).unwrap();
+    let err = worst_error(&world_vertices(&track, &turned), &truth);
+    // The true floor is 1.2 m below the ARKit origin.
+    let floor_err = (report.floor.height_m + 1.2).abs();
+    eprintln!("old behaviour, camera log: worst vertex {err:.3} m, floor {floor_err:.3} m off");
+    assert!(err > 0.1 && floor_err > 0.1, "{err} {floor_err}");
 }
 
 fn angle_deg(a: DVec3, b: DVec3) -> f64 {

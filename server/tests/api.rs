@@ -99,6 +99,99 @@ async fn real_arkit_samples_upload_with_their_reports() {
     server.stop().await;
 }
 
+/// The synthetic Record3D box carry of `tools/gen_object_frame_fixtures.py`
+/// through the API: gravity comes from the object at rest, the mesh's up
+/// axis is the one asked for (`mesh_up_axis`, or its alias `mesh_up`) or the
+/// one seen at rest, and the report says so.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn uploads_take_gravity_from_the_object_and_report_the_mesh_up_axis() {
+    let server = TestServer::start(0, |_| {}).await;
+    let client = Client::new(&server.base, Some(server.token("acme").await));
+    let fixture = |name: &str| {
+        std::fs::read(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../capture-format/tests/fixtures/object_frame")
+                .join(name),
+        )
+        .unwrap()
+    };
+    for (options, up_axis, source) in [
+        (None, "z", "detected_at_rest"),
+        (Some(r#"{"mesh_up_axis": "auto"}"#), "z", "detected_at_rest"),
+        (Some(r#"{"mesh_up": "z"}"#), "z", "given"),
+        (Some(r#"{"mesh_up_axis": "y"}"#), "y", "given"),
+    ] {
+        let mut form = Form::new()
+            .part(
+                "pose_log",
+                Part::bytes(fixture("capture.r3d")).file_name("capture.r3d"),
+            )
+            .part(
+                "mesh",
+                Part::bytes(fixture("box_zup.obj")).file_name("box_zup.obj"),
+            )
+            .part(
+                "offset",
+                Part::bytes(fixture("offset_box_zup.json")).file_name("offset.json"),
+            );
+        if let Some(options) = options {
+            form = form.part("options", Part::text(options));
+        }
+        let r = client
+            .request(Method::POST, "/v1/captures")
+            .multipart(form)
+            .send()
+            .await
+            .unwrap();
+        let status = r.status().as_u16();
+        let body: Value = r.json().await.unwrap();
+        assert_eq!(status, 201, "{options:?}: {body}");
+        let report = &body["report"];
+        assert_eq!(report["mesh"]["up_axis"], up_axis, "{options:?}: {report}");
+        assert_eq!(report["mesh"]["up_axis_source"], source, "{options:?}");
+        let gravity = &report["gravity"];
+        if up_axis == "z" {
+            assert_eq!(gravity["method"], "object_at_rest", "{gravity}");
+            assert_eq!(gravity["rest_time_s"], 0.0);
+            let disagreement = gravity["camera_disagreement_deg"].as_f64().unwrap();
+            assert!((10.0..11.5).contains(&disagreement), "{gravity}");
+        } else {
+            // Told the box is y up, the object says up is its +y axis,
+            // which the camera estimate contradicts by far: the report warns.
+            let warned = report["warnings"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|w| w.as_str().unwrap().contains("camera's image-up estimate"));
+            assert!(warned, "{report}");
+        }
+    }
+    // The oldest Stray layout in GL axes: detected from the data, or forced.
+    let stray = std::fs::read(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../capture-format/tests/fixtures/poselog/stray7_gl/export/odometry.csv"),
+    )
+    .unwrap();
+    for (options, expected) in [
+        (None, "read as GL (ARKit) camera axes"),
+        (Some(r#"{"camera_axes": "cv"}"#), "(caller override)"),
+    ] {
+        let (status, body) = client
+            .upload(
+                "odometry.csv",
+                stray.clone(),
+                "box_zup.obj",
+                fixture("box_zup.obj"),
+                options,
+            )
+            .await;
+        assert_eq!(status, 201, "{body}");
+        let conventions = body["report"]["conventions"].as_str().unwrap();
+        assert!(conventions.contains(expected), "{options:?}: {conventions}");
+    }
+    server.stop().await;
+}
+
 /// One bad request and the answer it must get.
 struct BadCase {
     what: &'static str,
@@ -277,6 +370,28 @@ async fn bad_requests_get_their_specific_status_and_code() {
                     .part("pose_log", pose())
                     .part("mesh", mesh())
                     .part("options", Part::text(r#"{"fps": 60}"#)),
+            ),
+            status: 422,
+            code: "invalid_options",
+        },
+        BadCase {
+            what: "unknown mesh up axis",
+            request: upload(
+                Form::new()
+                    .part("pose_log", pose())
+                    .part("mesh", mesh())
+                    .part("options", Part::text(r#"{"mesh_up_axis": "x"}"#)),
+            ),
+            status: 422,
+            code: "invalid_options",
+        },
+        BadCase {
+            what: "unknown camera axes",
+            request: upload(
+                Form::new()
+                    .part("pose_log", pose())
+                    .part("mesh", mesh())
+                    .part("options", Part::text(r#"{"camera_axes": "sideways"}"#)),
             ),
             status: 422,
             code: "invalid_options",

@@ -72,15 +72,17 @@ fn inspect_reports_and_overrides_the_camera_axes() {
         .expect("run omomo inspect");
     assert!(!output.status.success());
     assert!(String::from_utf8_lossy(&output.stderr).contains("sideways"));
-    // With a mesh the flag cannot reach the parser yet: refused, not ignored.
+    // With a mesh the flag reaches the parser through the capture options.
     let mesh = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../capture-format/tests/fixtures/object_frame/box_yup.obj"
     );
     let output = omomo()
-        .args(["inspect", log, "--mesh", mesh, "--camera-axes", "gl"])
+        .args(["inspect", log, "--mesh", mesh, "--camera-axes", "cv"])
         .output()
         .expect("run omomo inspect");
-    assert!(!output.status.success());
-    assert!(String::from_utf8_lossy(&output.stderr).contains("--mesh"));
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stdout}");
+    assert!(stdout.contains("(caller override)"), "{stdout}");
+    assert!(stdout.contains("mesh: box_yup.obj"), "{stdout}");
 }

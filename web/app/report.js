@@ -51,10 +51,16 @@ export function summarizeCapture(capture) {
     const m = report.mesh;
     const extent = (m.extent_m ?? []).map((x) => round(x, 2)).join(' × ');
     facts.push(['Mesh', `${m.source_name} (${m.format}), ${m.vertices} vertices, ${m.faces} triangles`]);
-    facts.push(['Mesh size', `${extent} m (unit ${m.unit}, ${m.unit_source}; ${m.up_axis} up)`]);
+    const upSource = m.up_axis_source ? `, ${m.up_axis_source.replaceAll('_', ' ')}` : '';
+    facts.push(['Mesh size', `${extent} m (unit ${m.unit}, ${m.unit_source}; ${m.up_axis} up${upSource})`]);
   }
   if (report.offset) {
     facts.push(['Rig offset', OFFSET_SOURCES[report.offset.source] ?? report.offset.source]);
+  }
+  if (report.gravity) {
+    const g = report.gravity;
+    const rest = g.rest_time_s != null ? ` at ${formatDuration(g.rest_time_s)}` : '';
+    facts.push(['Up', `${g.method.replaceAll('_', ' ')}${rest}`]);
   }
   if (report.floor) {
     facts.push(['Floor', `${report.floor.method.replaceAll('_', ' ')}, at ${round(report.floor.height_m, 3)} m`]);

@@ -38,6 +38,7 @@ export function captureOptions(values) {
   if (values.format) options.format = values.format;
   if (values.mesh_unit) options.mesh_unit = values.mesh_unit;
   if (values.mesh_up_axis) options.mesh_up_axis = values.mesh_up_axis;
+  if (values.camera_axes) options.camera_axes = values.camera_axes;
   return options;
 }
 

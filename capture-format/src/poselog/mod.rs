@@ -156,6 +156,17 @@ pub enum CameraAxes {
     Cv,
 }
 
+impl CameraAxes {
+    /// Parses `gl` or `cv` (any case), as command lines and the API write it.
+    pub fn from_name(name: &str) -> Result<Self, String> {
+        match name.trim().to_ascii_lowercase().as_str() {
+            "gl" => Ok(CameraAxes::Gl),
+            "cv" => Ok(CameraAxes::Cv),
+            _ => Err(format!("unknown camera axes `{name}`: use `gl` or `cv`")),
+        }
+    }
+}
+
 /// Choices a caller can make instead of detection.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct ParseOptions {

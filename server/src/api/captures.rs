@@ -81,6 +81,19 @@ pub struct CaptureOptionsBody {
     pub mesh_up_axis: Option<MeshUpAxis>,
     /// Length unit of the mesh file (detected from its size when absent).
     pub mesh_unit: Option<MeshUnitName>,
+    /// Camera axes of the pose log's rotations, instead of what its format
+    /// documents or its data show (an old 7-column Stray log).
+    pub camera_axes: Option<CameraAxesName>,
+}
+
+/// A camera-axis convention.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum CameraAxesName {
+    /// ARKit / OpenGL: x right, y up, looking down -z.
+    Gl,
+    /// OpenCV: x right, y down, looking down +z.
+    Cv,
 }
 
 /// Up axis of a mesh file.

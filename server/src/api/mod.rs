@@ -14,7 +14,8 @@ use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 pub use captures::{
-    CaptureOptionsBody, CaptureResponse, CaptureUploadForm, MeshUnitName, MeshUpAxis, UploadedFile,
+    CameraAxesName, CaptureOptionsBody, CaptureResponse, CaptureUploadForm, MeshUnitName,
+    MeshUpAxis, UploadedFile,
 };
 pub use jobs::{
     ContactModeName, CreateJobRequest, JobError, JobList, JobListQuery, JobParameters, JobProgress,

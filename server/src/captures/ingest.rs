@@ -5,13 +5,14 @@
 //! no second capture schema is needed).
 
 use bytes::Bytes;
+use capture_format::poselog::CameraAxes;
 use capture_format::{
     CaptureOptions, InputFiles, MeshOptions, MeshUnit, ObjectMesh, ObjectTrack, PoseLogFormat,
     UpAxis, ZipLimits, load_capture,
 };
 use glam::DVec3;
 
-use crate::api::{CaptureOptionsBody, MeshUnitName, MeshUpAxis};
+use crate::api::{CameraAxesName, CaptureOptionsBody, MeshUnitName, MeshUpAxis};
 use crate::config::LimitsConfig;
 use crate::error::AppError;
 
@@ -115,6 +116,10 @@ fn capture_options(
     }
     Ok(CaptureOptions {
         format,
+        camera_axes: body.camera_axes.map(|axes| match axes {
+            CameraAxesName::Gl => CameraAxes::Gl,
+            CameraAxesName::Cv => CameraAxes::Cv,
+        }),
         up,
         floor_height: body.floor_height,
         max_duration_s: limits.max_capture_duration_s,

@@ -62,22 +62,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     options.mesh.up_axis = UpAxis::from_option_name(&args.mesh_up).map_err(anyhow::Error::msg)?;
     let offset = args.offset.as_deref().map(read).transpose()?;
-    let camera_axes = match args.camera_axes.as_deref() {
-        None => None,
-        Some(name) => Some(match name.trim().to_ascii_lowercase().as_str() {
-            "gl" => CameraAxes::Gl,
-            "cv" => CameraAxes::Cv,
-            _ => anyhow::bail!("unknown camera axes `{name}`: use `gl` or `cv`"),
-        }),
-    };
+    options.camera_axes = args
+        .camera_axes
+        .as_deref()
+        .map(CameraAxes::from_name)
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
     let (track, report) = match &args.mesh {
-        Some(_) if camera_axes.is_some() => {
-            // load_capture parses with the documented/detected axes only;
-            // refuse rather than silently ignore the flag.
-            anyhow::bail!(
-                "--camera-axes cannot be combined with --mesh yet; inspect without --mesh"
-            )
-        }
         Some(path) => {
             let bytes = read(path)?;
             let capture = load_capture(
@@ -94,7 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 &input,
                 &ParseOptions {
                     format,
-                    camera_axes,
+                    camera_axes: options.camera_axes,
                 },
             )?;
             let offset = offset

@@ -8,6 +8,7 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::Context;
 use burn::prelude::Device;
+use capture_format::poselog::CameraAxes;
 use capture_format::{CaptureOptions, InputFiles, UpAxis, ZipLimits, load_capture};
 use motion_format::HumanMotion;
 use omomo::bundle::ModelBundle;
@@ -30,6 +31,10 @@ pub struct Args {
     /// OBJ/PLY are judged at rest), `y` or `z`.
     #[arg(long, default_value = "auto")]
     pub mesh_up: String,
+    /// Read the pose log's rotations in these camera axes (`gl` or `cv`)
+    /// instead of what its format documents or its data suggest.
+    #[arg(long)]
+    pub camera_axes: Option<String>,
     /// Output file; the extension picks the format (glb, json, jsonl, bvh, npz).
     #[arg(short, long)]
     pub output: PathBuf,
@@ -69,6 +74,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut capture_options = CaptureOptions::default();
     capture_options.mesh.up_axis =
         UpAxis::from_option_name(&args.mesh_up).map_err(anyhow::Error::msg)?;
+    capture_options.camera_axes = args
+        .camera_axes
+        .as_deref()
+        .map(CameraAxes::from_name)
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
     let capture = load_capture(
         &input,
         &file_name(&args.mesh),

@@ -30,10 +30,11 @@ const capture = {
       { start_time_s: 0, duration_s: 10, source_frames: 600, frames: 300, bridged_gaps: 1 },
       { start_time_s: 10.5, duration_s: 17, source_frames: 1020, frames: 510, bridged_gaps: 0 },
     ],
+    gravity: { method: 'object_at_rest', up_in_source_world: [0, 1, 0], rest_time_s: 0.5 },
     floor: { method: 'object_on_floor_at_first_frame', height_m: -1.2346 },
     offset: { applied: false, source: 'default_identity' },
     mesh: {
-      source_name: 'box.obj', format: 'obj', vertices: 8, faces: 12, up_axis: 'y', unit: 'm',
+      source_name: 'box.obj', format: 'obj', vertices: 8, faces: 12, up_axis: 'y', up_axis_source: 'detected_at_rest', unit: 'm',
       unit_source: 'detected', extent_m: [0.4, 0.3, 0.5], warnings: ['mesh is not watertight'],
     },
     fps: 30,
@@ -50,7 +51,8 @@ test('the summary names the format, frames, duration, gaps and every warning', (
   assert.equal(facts.Frames, '1653 read, 1650 kept → 826 at 30 fps (27.5 s)');
   assert.equal(facts.Dropped, '3 (duplicate timestamp), first at row 12');
   assert.equal(facts.Mesh, 'box.obj (obj), 8 vertices, 12 triangles');
-  assert.equal(facts['Mesh size'], '0.4 × 0.3 × 0.5 m (unit m, detected; y up)');
+  assert.equal(facts['Mesh size'], '0.4 × 0.3 × 0.5 m (unit m, detected; y up, detected at rest)');
+  assert.equal(facts.Up, 'object at rest at 0.5 s');
   assert.equal(facts.Floor, 'object on floor at first frame, at -1.235 m');
   assert.deepEqual(s.gaps, ['0.4 s without poses after 3.5 s', 'tracking lost from 10 s to 10.5 s']);
   assert.deepEqual(s.warnings, ['tracking lost for 0.5 s', 'mesh is not watertight']);
@@ -81,8 +83,8 @@ test('the job request carries the form values with the API’s field names', () 
 
 test('capture options leave out what is detected', () => {
   assert.deepEqual(captureOptions({ format: '', mesh_unit: '', mesh_up_axis: '' }), {});
-  assert.deepEqual(captureOptions({ format: 'stray-scanner', mesh_unit: 'cm', mesh_up_axis: 'z' }),
-    { format: 'stray-scanner', mesh_unit: 'cm', mesh_up_axis: 'z' });
+  assert.deepEqual(captureOptions({ format: 'stray-scanner', mesh_unit: 'cm', mesh_up_axis: 'z', camera_axes: 'gl' }),
+    { format: 'stray-scanner', mesh_unit: 'cm', mesh_up_axis: 'z', camera_axes: 'gl' });
 });
 
 test('samples, outputs and contacts of a finished job', () => {
