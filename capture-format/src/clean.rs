@@ -11,8 +11,11 @@
 //! 2. For formats whose row order is the recording order, rows that go back
 //!    in time are counted; if more than half of the steps go back the time
 //!    column is not a capture clock and parsing fails
-//!    ([`PoseLogError::TimeNotIncreasing`]), otherwise the rows are sorted
-//!    into place with a warning. Other formats are sorted silently.
+//!    ([`PoseLogError::TimeNotIncreasing`]); if more than one step and more
+//!    than 1 % of them go back, or any goes back by over 1 s, the file holds
+//!    interleaved or appended streams ([`PoseLogError::TimeRunsBackwards`]);
+//!    otherwise (an odd swapped row) the rows are sorted into place with a
+//!    warning. Other formats are sorted silently.
 //! 3. Poses: a non-finite value, or a zero quaternion, is [`DropReason::NanPose`];
 //!    an exact identity pose (ARKit's "no tracking" output) is
 //!    [`DropReason::IdentityPose`]; a `.limited` / `.notAvailable` tracking
@@ -20,14 +23,18 @@
 //!    `tracking_loss` spans. A rotation matrix with ‖RᵀR − I‖_F < 1e-2 and
 //!    det > 0 is re-orthonormalised (polar decomposition via SVD), a
 //!    quaternion with |‖q‖ − 1| < 1e-2 is normalised; anything further off is
-//!    [`DropReason::NonOrthonormal`].
+//!    [`DropReason::NonOrthonormal`]; when that is most rows, the log is
+//!    refused ([`PoseLogError::NotOrthonormal`]). When no kept pose ever
+//!    leaves the identity rotation and the first position (identity rows
+//!    dropped), tracking never started ([`PoseLogError::TrackingNeverInitialised`]).
 //! 4. A later row with the same timestamp as a kept one is a
 //!    [`DropReason::Duplicate`].
 //! 5. CV camera axes are converted to GL (`R_gl = R_cv · F`), and neighbouring
 //!    quaternions are put in one hemisphere (`q · q_prev < 0 → −q`).
 //! 6. Time is re-based to the first kept frame; intervals longer than 1.5 ×
-//!    the median interval are gaps, which split the track into segments that
-//!    are never interpolated across.
+//!    the median interval, or than [`MAX_FRAME_INTERVAL_S`], are gaps, which
+//!    split the track into segments that are never interpolated across. A
+//!    log with no segment of 2 frames is refused ([`PoseLogError::NoSegment`]).
 
 mod rotation;
 mod timing;
@@ -41,8 +48,8 @@ pub use rotation::{
     unify_hemispheres,
 };
 pub use timing::{
-    GAP_FACTOR, Gap, PLAUSIBLE_DT_S, TimeUnit, detect_time_unit, median, median_interval,
-    split_at_gaps,
+    GAP_FACTOR, Gap, MAX_FRAME_INTERVAL_S, PLAUSIBLE_DT_S, TimeUnit, detect_time_unit, median,
+    median_interval, split_at_gaps,
 };
 
 use crate::geometry::{RigidPose, gl_cv_flip};
@@ -54,6 +61,14 @@ const IDENTITY_EPS: f64 = 1e-6;
 
 /// Timestamps closer than this (seconds) are duplicates.
 const DUPLICATE_EPS_S: f64 = 1e-9;
+
+/// A step back in time longer than this (seconds) is never a swapped row:
+/// rows out of order by one frame are milliseconds apart.
+pub const MAX_BACKWARDS_JUMP_S: f64 = 1.0;
+
+/// More steps back than this fraction (and more than one) means two
+/// streams, not an odd swapped row.
+pub const MAX_BACKWARDS_FRACTION: f64 = 0.01;
 
 /// Why rows were not kept.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -187,9 +202,35 @@ fn record(dropped: &mut Vec<DroppedFrames>, reason: DropReason, row: usize) {
     }
 }
 
-fn validate(raw: &RawPose) -> Result<DQuat, DropReason> {
+/// How far a rotation that cannot be repaired is off, for the error.
+fn describe_defect(rotation: RawRotation, defect: RotationDefect) -> String {
+    match (rotation, defect) {
+        (_, RotationDefect::Reflection { det }) => {
+            format!("determinant {det:.3}: a reflection, not a rotation")
+        }
+        (RawRotation::Matrix(m), RotationDefect::NotOrthonormal { error }) => {
+            // The RMS row length: a uniformly scaled rotation shows its scale.
+            let scale = ((m.x_axis.length_squared()
+                + m.y_axis.length_squared()
+                + m.z_axis.length_squared())
+                / 3.0)
+                .sqrt();
+            format!(
+                "‖RᵀR − I‖ = {error:.3}, at most {MAX_ORTHONORMAL_ERROR} is repaired; \
+                 the rows are {scale:.3} long, not 1"
+            )
+        }
+        (RawRotation::Quat(q), RotationDefect::NotOrthonormal { .. }) => format!(
+            "quaternion length {:.3}, not 1 (at most {MAX_ORTHONORMAL_ERROR} off is repaired)",
+            q.length()
+        ),
+        (_, RotationDefect::NotFinite) => "not finite".to_string(),
+    }
+}
+
+fn validate(raw: &RawPose) -> Result<DQuat, (DropReason, Option<RotationDefect>)> {
     if !raw.translation.is_finite() {
-        return Err(DropReason::NanPose);
+        return Err((DropReason::NanPose, None));
     }
     let rotation = match raw.rotation {
         RawRotation::Quat(q) => normalize_quat(q),
@@ -197,13 +238,17 @@ fn validate(raw: &RawPose) -> Result<DQuat, DropReason> {
     };
     match rotation {
         Ok(q) => Ok(q),
-        Err(RotationDefect::NotFinite) => Err(DropReason::NanPose),
-        Err(_) => Err(DropReason::NonOrthonormal),
+        Err(RotationDefect::NotFinite) => Err((DropReason::NanPose, None)),
+        Err(defect) => Err((DropReason::NonOrthonormal, Some(defect))),
     }
 }
 
-fn is_identity(q: DQuat, t: DVec3) -> bool {
-    q.xyz().abs().max_element() < IDENTITY_EPS && t.abs().max_element() < IDENTITY_EPS
+/// Whether a pose is the identity transform within 1e-6: ARKit's output
+/// before world tracking starts, and all a FaceID recording holds.
+pub(crate) fn is_identity(q: DQuat, t: DVec3) -> bool {
+    q.xyz().abs().max_element() < IDENTITY_EPS
+        && (q.w.abs() - 1.0).abs() < IDENTITY_EPS
+        && t.abs().max_element() < IDENTITY_EPS
 }
 
 /// Applies the module's rules to one format's raw poses.
@@ -229,30 +274,7 @@ pub(crate) fn clean(
         ok
     });
 
-    let steps = rows.len().saturating_sub(1);
-    let backwards: Vec<usize> = rows
-        .windows(2)
-        .filter(|w| w[1].time < w[0].time)
-        .map(|w| w[1].row)
-        .collect();
-    let duplicates_in_order = rows.windows(2).filter(|w| w[1].time == w[0].time).count();
-    if opts.file_order_is_time_order && !backwards.is_empty() {
-        if steps >= 2 && backwards.len() * 2 > steps {
-            return Err(PoseLogError::TimeNotIncreasing {
-                file: opts.file.clone(),
-                rows: rows_read,
-                backwards: backwards.len(),
-                duplicates: duplicates_in_order,
-            });
-        }
-        warnings.push(format!(
-            "{} rows went back in time (first at row {}) and were sorted into place",
-            backwards.len(),
-            backwards[0]
-        ));
-    }
-    rows.sort_by(|a, b| a.time.total_cmp(&b.time));
-
+    // The unit first: how far time runs back is judged in seconds.
     let unit = match opts.time_unit {
         Some(unit) => unit,
         None => {
@@ -278,24 +300,75 @@ pub(crate) fn clean(
     };
     let scale = unit.seconds();
 
+    let steps = rows.len().saturating_sub(1);
+    // (row, seconds back) of every step that goes back in time.
+    let backwards: Vec<(usize, f64)> = rows
+        .windows(2)
+        .filter(|w| w[1].time < w[0].time)
+        .map(|w| (w[1].row, (w[0].time - w[1].time) * scale))
+        .collect();
+    let duplicates_in_order = rows.windows(2).filter(|w| w[1].time == w[0].time).count();
+    if opts.file_order_is_time_order && !backwards.is_empty() {
+        if steps >= 2 && backwards.len() * 2 > steps {
+            return Err(PoseLogError::TimeNotIncreasing {
+                file: opts.file.clone(),
+                rows: rows_read,
+                backwards: backwards.len(),
+                duplicates: duplicates_in_order,
+            });
+        }
+        let (first_row, first_back_s) = backwards[0];
+        let largest_back_s = backwards.iter().map(|b| b.1).fold(0.0, f64::max);
+        let many =
+            backwards.len() > 1 && backwards.len() as f64 > MAX_BACKWARDS_FRACTION * steps as f64;
+        if many || largest_back_s > MAX_BACKWARDS_JUMP_S {
+            return Err(PoseLogError::TimeRunsBackwards {
+                file: opts.file.clone(),
+                row: first_row,
+                first_back_s,
+                largest_back_s,
+                count: backwards.len(),
+                steps,
+            });
+        }
+        warnings.push(format!(
+            "{} rows went back in time (first at row {first_row}, by {first_back_s:.3} s) and \
+             were sorted into place",
+            backwards.len(),
+        ));
+    }
+    rows.sort_by(|a, b| a.time.total_cmp(&b.time));
+
     // Classify every row; runs of tracking-loss rows become spans.
     // Indices into `rows` of the kept rows, with their rotations.
     let mut kept: Vec<(usize, DQuat)> = Vec::with_capacity(rows.len());
     let mut loss_runs: Vec<(f64, f64)> = Vec::new();
     let mut current_loss: Option<(f64, f64)> = None;
+    // The first rotation that could not be repaired: (row, how far off).
+    let mut first_defect: Option<(usize, String)> = None;
     for (i, raw) in rows.iter().enumerate() {
         let verdict = match raw.tracking {
             TrackingState::Limited | TrackingState::NotAvailable => {
                 Err(DropReason::TrackingNotNormal)
             }
-            _ => validate(raw).and_then(|q| {
-                let allowed = opts.first_identity_is_valid && i == 0;
-                if !allowed && is_identity(q, raw.translation) {
-                    Err(DropReason::IdentityPose)
-                } else {
-                    Ok(q)
+            _ => match validate(raw) {
+                Ok(q) => {
+                    let allowed = opts.first_identity_is_valid && i == 0;
+                    if !allowed && is_identity(q, raw.translation) {
+                        Err(DropReason::IdentityPose)
+                    } else {
+                        Ok(q)
+                    }
                 }
-            }),
+                Err((reason, defect)) => {
+                    if let Some(defect) = defect
+                        && first_defect.as_ref().is_none_or(|(row, _)| raw.row < *row)
+                    {
+                        first_defect = Some((raw.row, describe_defect(raw.rotation, defect)));
+                    }
+                    Err(reason)
+                }
+            },
         };
         match verdict {
             Ok(q) => {
@@ -327,6 +400,43 @@ pub(crate) fn clean(
         loss_runs.push(span);
     }
     dropped.sort_by_key(|d| d.first_row);
+    let dropped_for = |reason| {
+        dropped
+            .iter()
+            .find(|d| d.reason == reason)
+            .map_or(0, |d| d.count)
+    };
+
+    // Most rotations unusable: a scaled or wrongly laid out matrix, not the
+    // odd corrupt row, so dropping them would hide the real defect.
+    let non_orthonormal = dropped_for(DropReason::NonOrthonormal);
+    if non_orthonormal * 2 > rows_read
+        && let Some((row, detail)) = first_defect
+    {
+        return Err(PoseLogError::NotOrthonormal {
+            file: opts.file.clone(),
+            row,
+            detail,
+            count: non_orthonormal,
+            rows: rows_read,
+        });
+    }
+    // Identity rows are ARKit's output before tracking starts; when nothing
+    // else is left, or what is left never leaves the identity rotation and
+    // the first position, tracking never started.
+    let identity_rows = dropped_for(DropReason::IdentityPose);
+    let never_moves = kept.len() >= 2 && {
+        let t_first = rows[kept[0].0].translation;
+        kept.iter()
+            .all(|&(i, q)| is_identity(q, rows[i].translation - t_first))
+    };
+    if never_moves || (identity_rows > 0 && kept.len() < 2) {
+        return Err(PoseLogError::TrackingNeverInitialised {
+            file: opts.file.clone(),
+            rows: rows_read,
+            identity_rows: identity_rows + if never_moves { kept.len() } else { 0 },
+        });
+    }
 
     match kept.len() {
         0 => {
@@ -395,6 +505,22 @@ pub(crate) fn clean(
     }
     let times: Vec<f64> = frames.iter().map(|f| f.time_s).collect();
     let (segments, gaps, median_dt) = split_at_gaps(&times);
+    if segments.iter().all(|r| r.len() < 2)
+        && let Some((k, longest)) = gaps
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.duration_s.total_cmp(&b.1.duration_s))
+    {
+        // Every frame is alone between gaps: nothing can be interpolated.
+        // Gap k ends where segment k + 1 starts.
+        let after_gap = segments.get(k + 1).map_or(0, |r| r.start);
+        return Err(PoseLogError::NoSegment {
+            file: opts.file.clone(),
+            frames: frames.len(),
+            row: kept.get(after_gap).map_or(0, |&(i, _)| rows[i].row),
+            longest_gap_s: longest.duration_s,
+        });
+    }
     // Two or more frames with distinct times: the median is positive.
     let median_dt = median_dt.unwrap_or(1.0);
     if !PLAUSIBLE_DT_S.contains(&median_dt) {

@@ -460,3 +460,181 @@ fn partially_bad_rows_are_dropped_and_reported() {
     let repaired = parsed.track.frames[5].pose.rotation;
     assert!(repaired.is_normalized() && repaired.xyz().length() < 1e-9);
 }
+
+/// A Stray row with a real, changing pose.
+fn moving_row(t: f64, frame: usize) -> String {
+    let a = frame as f64 * 0.01;
+    format!(
+        "{t:.6}, {frame:06}, {:.6}, 0.2, 0.3, {:.7}, 0.0, 0.0, {:.7}\n",
+        0.1 + a,
+        (a / 2.0).sin(),
+        (a / 2.0).cos()
+    )
+}
+
+#[test]
+fn captures_that_cannot_be_motion_are_refused_with_what_to_do() {
+    // 1. Tracking never initialised: every row is the identity.
+    let mut identity = STRAY_HEADER.to_string();
+    for i in 0..30 {
+        identity += &format!(
+            "{:.6}, {i:06}, 0, 0, 0, 0, 0, 0, 1\n",
+            100.0 + i as f64 / 60.0
+        );
+    }
+    let err = parse("odometry.csv", identity.into_bytes()).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            PoseLogError::TrackingNeverInitialised {
+                rows: 30,
+                identity_rows: 30,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    let message = err.to_string();
+    assert!(message.contains("tracking never initialised"), "{message}");
+    assert!(message.contains("record again"), "{message}");
+
+    // 2a. Two clocks interleaved: every other row jumps back 400 s.
+    let mut interleaved = STRAY_HEADER.to_string();
+    for i in 0..40 {
+        let t = if i % 2 == 0 { 100.0 } else { 500.0 } + i as f64 / 60.0;
+        interleaved += &moving_row(t, i);
+    }
+    let err = parse("odometry.csv", interleaved.into_bytes()).unwrap_err();
+    // Header on line 1, row 0 on line 2: the first step back is row 2, line 4.
+    assert!(
+        matches!(
+            err,
+            PoseLogError::TimeRunsBackwards {
+                row: 4,
+                count: 19,
+                steps: 39,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    let message = err.to_string();
+    assert!(message.contains("split it"), "{message}");
+    assert!(message.contains("by 399.983 s"), "{message}");
+
+    // 2b. A second recording appended, starting earlier: one big step back.
+    let mut appended = STRAY_HEADER.to_string();
+    for i in 0..200 {
+        let t = if i < 100 { 200.0 } else { 150.0 } + (i % 100) as f64 / 60.0;
+        appended += &moving_row(t, i);
+    }
+    let err = parse("odometry.csv", appended.into_bytes()).unwrap_err();
+    assert!(
+        matches!(err, PoseLogError::TimeRunsBackwards { row: 102, count: 1, largest_back_s, .. } if largest_back_s > 51.0),
+        "{err:?}"
+    );
+
+    // 3. A rotation block scaled by 1.5 is still ARKit-Data-Logger.
+    let mut scaled = "# Created at 2024\n".to_string();
+    for i in 0..20u64 {
+        let t = 1_000_000_000_000 + i * 16_666_667;
+        scaled += &format!("{t} 0 -1.5 0 0.1 1.5 0 0 0.2 0 0 1.5 0.3 \n");
+    }
+    let input = InputFiles::from_bytes(
+        "ARKit_camera_pose.txt",
+        scaled.clone().into_bytes(),
+        &ZipLimits::default(),
+    )
+    .unwrap();
+    assert_eq!(
+        capture_format::poselog::detect_format(&input).unwrap().0,
+        PoseLogFormat::ArkitDataLogger
+    );
+    let err = parse("ARKit_camera_pose.txt", scaled.into_bytes()).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            PoseLogError::NotOrthonormal {
+                row: 2,
+                count: 20,
+                rows: 20,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    let message = err.to_string();
+    assert!(
+        message.contains("rotation not orthonormal at row 2"),
+        "{message}"
+    );
+    assert!(message.contains("1.500 long"), "{message}");
+
+    // 4. Two poses ten minutes apart: a gap, never 18k interpolated frames.
+    let two = format!(
+        "{STRAY_HEADER}{}{}",
+        moving_row(100.0, 0),
+        moving_row(699.0, 1)
+    );
+    let err = parse("odometry.csv", two.into_bytes()).unwrap_err();
+    assert!(
+        matches!(err, PoseLogError::NoSegment { frames: 2, row: 3, longest_gap_s, .. } if (longest_gap_s - 599.0).abs() < 1e-6),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("599.0 s"), "{err}");
+
+    for message in [message, err.to_string()] {
+        assert!(!message.ends_with('.'), "{message}");
+    }
+}
+
+#[test]
+fn near_misses_of_the_refusals_still_parse() {
+    // Identity rows before tracking starts are dropped and counted.
+    let mut late_start = STRAY_HEADER.to_string();
+    for i in 0..30 {
+        let t = 100.0 + i as f64 / 60.0;
+        late_start += &if i < 5 {
+            format!("{t:.6}, {i:06}, 0, 0, 0, 0, 0, 0, 1\n")
+        } else {
+            moving_row(t, i)
+        };
+    }
+    let parsed = parse("odometry.csv", late_start.into_bytes()).unwrap();
+    assert_eq!(parsed.frames_kept, 25);
+    assert!(
+        parsed
+            .dropped
+            .iter()
+            .any(|d| d.reason == DropReason::IdentityPose && d.count == 5 && d.first_row == 2)
+    );
+
+    // One swapped pair of rows is sorted into place.
+    let mut swapped = STRAY_HEADER.to_string();
+    for i in 0..30 {
+        let k = match i {
+            10 => 11,
+            11 => 10,
+            _ => i,
+        };
+        swapped += &moving_row(100.0 + k as f64 / 60.0, i);
+    }
+    let parsed = parse("odometry.csv", swapped.into_bytes()).unwrap();
+    assert_eq!(parsed.frames_kept, 30);
+    assert!(
+        parsed
+            .warnings
+            .iter()
+            .any(|w| w.contains("sorted into place"))
+    );
+
+    // A long pause between two stretches is a gap, not interpolated.
+    let mut paused = STRAY_HEADER.to_string();
+    for i in 0..20 {
+        let t = 100.0 + i as f64 / 60.0 + if i >= 10 { 30.0 } else { 0.0 };
+        paused += &moving_row(t, i);
+    }
+    let parsed = parse("odometry.csv", paused.into_bytes()).unwrap();
+    assert_eq!(parsed.segments, vec![0..10, 10..20]);
+    assert_eq!(parsed.gaps.len(), 1);
+}

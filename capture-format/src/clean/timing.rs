@@ -9,6 +9,11 @@ pub const PLAUSIBLE_DT_S: RangeInclusive<f64> = (1.0 / 240.0)..=2.0;
 /// An interval longer than this many median intervals is a gap.
 pub const GAP_FACTOR: f64 = 1.5;
 
+/// An interval longer than this (seconds) is a gap whatever the median:
+/// with few frames the median is the gap itself. Above the sparsest
+/// plausible rate ([`PLAUSIBLE_DT_S`]) so that keyframe logs stay whole.
+pub const MAX_FRAME_INTERVAL_S: f64 = 5.0;
+
 /// The unit of a source's timestamps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum TimeUnit {
@@ -109,7 +114,7 @@ pub fn detect_time_unit(raw_times: &[f64]) -> Option<TimeUnit> {
 }
 
 /// Splits sorted frame times at gaps longer than [`GAP_FACTOR`] × the median
-/// interval. Returns the segments (frame index ranges), the gaps and the
+/// interval or than [`MAX_FRAME_INTERVAL_S`]. Returns the segments (frame index ranges), the gaps and the
 /// median interval.
 pub fn split_at_gaps(times_s: &[f64]) -> (Vec<Range<usize>>, Vec<Gap>, Option<f64>) {
     let mut dts: Vec<f64> = times_s.windows(2).map(|w| w[1] - w[0]).collect();
@@ -125,7 +130,7 @@ pub fn split_at_gaps(times_s: &[f64]) -> (Vec<Range<usize>>, Vec<Gap>, Option<f6
     let mut start = 0;
     for i in 1..times_s.len() {
         let dt = times_s[i] - times_s[i - 1];
-        if dt > GAP_FACTOR * median_dt {
+        if dt > GAP_FACTOR * median_dt || dt > MAX_FRAME_INTERVAL_S {
             segments.push(start..i);
             gaps.push(Gap {
                 after_time_s: times_s[i - 1],
@@ -152,6 +157,10 @@ mod tests {
         assert!((gaps[0].duration_s - 0.3).abs() < 1e-12);
         assert!((median.unwrap() - 0.1).abs() < 1e-12);
         assert_eq!(split_at_gaps(&[1.0]).0, vec![0..1]);
+        // Two frames ten minutes apart: the median is the gap itself.
+        let (segments, gaps, _) = split_at_gaps(&[0.0, 599.0]);
+        assert_eq!(segments, vec![0..1, 1..2]);
+        assert_eq!(gaps.len(), 1);
         assert!(split_at_gaps(&[]).0.is_empty());
     }
 }

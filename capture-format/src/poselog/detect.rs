@@ -120,7 +120,9 @@ fn unit(values: &[Option<f64>], start: usize, len: usize) -> bool {
     (norm2 - 1.0).abs() < 0.02
 }
 
-/// Fields 1..12 of an ARKit-Data-Logger row form an orthonormal 3×3.
+/// Fields 1..12 of an ARKit-Data-Logger row form a rotation up to a uniform
+/// scale (rows of one length, mutually orthogonal). A scaled block is still
+/// that layout: the parser, not detection, says how far off it is.
 fn orthonormal_rows(values: &[Option<f64>]) -> bool {
     let get = |i: usize| values.get(i).copied().flatten().unwrap_or(f64::NAN);
     let rows: Vec<[f64; 3]> = [1, 5, 9]
@@ -128,10 +130,15 @@ fn orthonormal_rows(values: &[Option<f64>]) -> bool {
         .map(|&s| [get(s), get(s + 1), get(s + 2)])
         .collect();
     let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    (0..3).all(|i| (dot(&rows[i], &rows[i]) - 1.0).abs() < 0.02)
-        && dot(&rows[0], &rows[1]).abs() < 0.02
-        && dot(&rows[0], &rows[2]).abs() < 0.02
-        && dot(&rows[1], &rows[2]).abs() < 0.02
+    let scale2 = (0..3).map(|i| dot(&rows[i], &rows[i])).sum::<f64>() / 3.0;
+    // A zero or non-finite block is no rotation at any scale.
+    if !(scale2.is_finite() && scale2 > 1e-6) {
+        return false;
+    }
+    (0..3).all(|i| (dot(&rows[i], &rows[i]) / scale2 - 1.0).abs() < 0.02)
+        && (dot(&rows[0], &rows[1]) / scale2).abs() < 0.02
+        && (dot(&rows[0], &rows[2]) / scale2).abs() < 0.02
+        && (dot(&rows[1], &rows[2]) / scale2).abs() < 0.02
 }
 
 fn sniff_table(file: &InputFile, text: &str) -> Option<Candidate> {

@@ -121,6 +121,83 @@ pub enum PoseLogError {
         /// Rows whose time equals an earlier row's.
         duplicates: usize,
     },
+    /// Time runs backwards more than an odd swapped row explains: two pose
+    /// streams interleaved, or a second recording appended.
+    #[error(
+        "{file}: row {row}: time runs backwards by {first_back_s:.3} s; {count} of {steps} \
+         steps go back (the largest by {largest_back_s:.3} s), so the file holds more than \
+         one pose stream (interleaved clocks or an appended recording): split it into one \
+         file per recording, or remove the rows of the other stream"
+    )]
+    TimeRunsBackwards {
+        /// The file.
+        file: String,
+        /// The first row whose time is before the previous row's (1-based
+        /// line for text formats, 0-based index for JSON arrays).
+        row: usize,
+        /// How far that row goes back, seconds.
+        first_back_s: f64,
+        /// The largest step back, seconds.
+        largest_back_s: f64,
+        /// Steps that go back.
+        count: usize,
+        /// Steps between rows.
+        steps: usize,
+    },
+    /// Most rotations are too far from a rotation to repair (scaled or not
+    /// a rotation at all).
+    #[error(
+        "{file}: rotation not orthonormal at row {row} ({detail}); {count} of {rows} rows are \
+         like this: write pure rotations (unit quaternions, or a 3×3 block without scale)"
+    )]
+    NotOrthonormal {
+        /// The file.
+        file: String,
+        /// The first such row (1-based line for text formats, 0-based index
+        /// for JSON arrays and frame files).
+        row: usize,
+        /// How far off it is.
+        detail: String,
+        /// Rows with such a rotation.
+        count: usize,
+        /// Rows read.
+        rows: usize,
+    },
+    /// Every pose is the identity transform, or the camera never leaves the
+    /// first position with the identity rotation: ARKit's output before
+    /// world tracking starts.
+    #[error(
+        "{file}: tracking never initialised: {identity_rows} of {rows} poses are the identity \
+         transform (the camera never moves); the app recorded before ARKit found the world: \
+         record again, moving the phone slowly over a textured, well-lit scene until tracking \
+         starts (and with the back camera, not FaceID)"
+    )]
+    TrackingNeverInitialised {
+        /// The file.
+        file: String,
+        /// Rows read.
+        rows: usize,
+        /// Rows at the identity (or never-moving) pose.
+        identity_rows: usize,
+    },
+    /// Every frame is separated from its neighbours by a gap, so no stretch
+    /// of the track can be interpolated.
+    #[error(
+        "{file}: no two of the {frames} frames are close enough in time to interpolate between \
+         (the longest gap, {longest_gap_s:.1} s, ends at row {row}; at most {max_s} s between \
+         poses): record continuously, or upload each recording separately",
+        max_s = crate::clean::MAX_FRAME_INTERVAL_S
+    )]
+    NoSegment {
+        /// The file.
+        file: String,
+        /// Frames kept.
+        frames: usize,
+        /// The row after the longest gap.
+        row: usize,
+        /// The longest gap, seconds.
+        longest_gap_s: f64,
+    },
     /// No file matches any known pose-log format.
     #[error("no known pose-log format in {}", files.join(", "))]
     UnknownFormat {

@@ -205,7 +205,8 @@ pub struct ParsedPoseLog {
     pub tracking_loss: Vec<(f64, f64)>,
     /// Frame index ranges between gaps (never interpolate across them).
     pub segments: Vec<Range<usize>>,
-    /// Intervals longer than 1.5 × the median interval.
+    /// Intervals longer than 1.5 × the median interval, or than
+    /// [`MAX_FRAME_INTERVAL_S`](crate::clean::MAX_FRAME_INTERVAL_S).
     pub gaps: Vec<Gap>,
     /// 1 / median frame interval, Hz.
     pub native_rate_hz: f64,

@@ -14,7 +14,7 @@ use glam::{DQuat, DVec3};
 use serde::Deserialize;
 
 use super::{CameraAxes, ParseOptions, ParsedPoseLog, PoseLogError, PoseLogFormat, Source};
-use crate::clean::{CleanOptions, RawPose, RawRotation, TimeUnit, clean};
+use crate::clean::{CleanOptions, RawPose, RawRotation, TimeUnit, clean, is_identity};
 use crate::input::InputFiles;
 use crate::track::{Intrinsics, SourceWorld, TrackingState};
 
@@ -34,10 +34,6 @@ struct MetadataFile {
     frame_timestamps: Option<Vec<f64>>,
     #[serde(rename = "perFrameIntrinsicCoeffs")]
     per_frame_intrinsics: Option<Vec<Vec<f64>>>,
-}
-
-fn is_identity(p: &[f64]) -> bool {
-    p[..3].iter().chain(&p[4..]).all(|v| v.abs() < 1e-6) && (p[3].abs() - 1.0).abs() < 1e-6
 }
 
 /// Parses Record3D metadata.
@@ -60,7 +56,15 @@ pub(crate) fn parse(
             ),
         });
     }
-    if meta.poses.len() > 1 && meta.poses.iter().all(|p| is_identity(p)) {
+    // The cleaning step refuses such logs too; here the message can say why
+    // a Record3D file has them (pose 0 alone is identity by definition).
+    let identity = |p: &[f64]| {
+        is_identity(
+            DQuat::from_xyzw(p[0], p[1], p[2], p[3]),
+            DVec3::new(p[4], p[5], p[6]),
+        )
+    };
+    if meta.poses.len() > 1 && meta.poses.iter().all(|p| identity(p)) {
         return Err(PoseLogError::AllFramesInvalid {
             file: file.to_string(),
             reason: format!(
