@@ -14,6 +14,8 @@ const FRAMES: usize = bps_scene::FRAMES;
 const BRUTE_FORCE_FRAMES: usize = 4;
 #[path = "support/bps_scene.rs"]
 mod bps_scene;
+#[path = "support/machine.rs"]
+mod machine;
 use bps_scene::{mesh, pose};
 
 /// CPU time of this process (all threads), ms, from `/proc/self/stat`
@@ -85,6 +87,7 @@ fn main() {
         vertices.len(),
         basis.len()
     );
+    println!("{}", machine::machine_line(None));
     println!(
         "| method                         | frames | wall ms | ms/frame | CPU ms (all threads) |"
     );

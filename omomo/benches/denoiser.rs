@@ -185,6 +185,8 @@ fn layer_breakdown(device: &Device) -> Vec<(String, f64)> {
 
 #[path = "support/bps_scene.rs"]
 mod bps_scene;
+#[path = "support/machine.rs"]
+mod machine;
 
 /// `tools/<name>.json` (written by the Python benches), if present.
 fn tools_json(name: &str) -> Option<serde_json::Value> {
@@ -301,10 +303,10 @@ fn main() {
         PackedDenoiser::new(&stage2, 1e-5).expect("pack stage 2"),
     ];
     println!(
-        "omomo denoiser bench: full reference size, {} rayon threads; AVX-512 kernels: {}",
-        rayon::current_num_threads(),
-        omomo::matmul::avx512()
+        "omomo denoiser bench: full reference size, {} rayon threads",
+        rayon::current_num_threads()
     );
+    println!("{}", machine::machine_line(Some(omomo::matmul::kernel())));
     println!(
         "| measurement | omomo (packed sampling path) median (min) ms | burn-flex module median (min) ms | reference ms (PyTorch CPU / scipy / numpy) | reference ÷ omomo (> 1: we are faster) |"
     );
