@@ -338,6 +338,16 @@ impl From<capture_format::CaptureError> for AppError {
                 Self::unprocessable("ambiguous_format", detail)
             }
             E::PoseLog(P::FormatNotFound { .. }) => Self::unprocessable("format_not_found", detail),
+            E::PoseLog(P::TrackingNeverInitialised { .. }) => {
+                Self::unprocessable("tracking_never_initialised", detail)
+            }
+            E::PoseLog(P::TimeRunsBackwards { .. }) => {
+                Self::unprocessable("time_runs_backwards", detail)
+            }
+            E::PoseLog(P::NotOrthonormal { .. }) => {
+                Self::unprocessable("rotation_not_orthonormal", detail)
+            }
+            E::PoseLog(P::NoSegment { .. }) => Self::unprocessable("no_usable_frames", detail),
             E::PoseLog(_) => Self::unprocessable("invalid_pose_log", detail),
             E::Mesh(MeshError::UnknownFormat { .. }) => {
                 Self::unprocessable("unknown_mesh_format", detail)
